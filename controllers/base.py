@@ -1,0 +1,134 @@
+"""Stage interfaces: footstep, COM, locomotion and IK stages, each with a few methods.
+
+A *locomotion* stage turns an observation and a goal into a :class:`Command` every cycle.
+It is either monolithic (an MPC deciding footsteps and COM together) or a
+:class:`ComposedLocomotion` of a discrete *footstep* stage and a continuous *COM* stage,
+so that either half can be swapped. An *IK* stage turns a command into joint targets.
+
+Every stage takes its frozen parameter dataclass, the robot description and the control
+cycle. A stage that has sub-stages worth timing fills ``sub_timings_ns`` every cycle.
+"""
+
+from __future__ import annotations
+
+import time
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from controllers.types import Command, Foot, FootstepPlan, Observation, Pose2
+from robots import RobotDescription
+
+
+@dataclass(frozen=True)
+class NoParams:
+    """A stage without parameters."""
+
+
+class Stage(ABC):
+    """Shared base of all stages: parameters, robot, cycle and per-cycle sub-timings."""
+
+    Params: ClassVar[type] = NoParams
+    summary: ClassVar[str] = ""  # one line for `workbench list`
+
+    def __init__(self, params: Any, robot: RobotDescription, dt: float) -> None:
+        self.params = params
+        self.robot = robot
+        self.dt = dt
+        self.sub_timings_ns: dict[str, int] = {}
+
+    def reset(self, obs: Observation) -> None:  # noqa: B027 - optional hook
+        """Prepare for a run starting from ``obs``."""
+
+    def stats(self) -> dict[str, Any]:
+        """Figures a run summary should report (counters, solver outcomes)."""
+        return {}
+
+
+class FootstepStage(Stage):
+    """Discrete stage: which foot steps next, and where."""
+
+    @abstractmethod
+    def plan(
+        self,
+        obs: Observation,
+        goal: Pose2,
+        swing_latched: Foot | None,
+        time_to_touchdown: float | None,
+    ) -> FootstepPlan:
+        """Decide the next footstep.
+
+        Args:
+            obs: current observation.
+            goal: goal body configuration.
+            swing_latched: the foot in the air, which must stay the swing foot.
+            time_to_touchdown: time left in the current step [s], None when none is due.
+        """
+
+
+class ComStage(Stage):
+    """Continuous stage: the ZMP and COM reference and the swing-foot motion."""
+
+    @abstractmethod
+    def step(self, obs: Observation, plan: FootstepPlan) -> Command:
+        """Command for this cycle, given the footstep plan."""
+
+    @property
+    @abstractmethod
+    def swing_latched(self) -> Foot | None:
+        """The foot currently in the air, if any."""
+
+    @property
+    @abstractmethod
+    def time_to_touchdown(self) -> float | None:
+        """Time left in the current step [s], None when no step is under way."""
+
+
+class LocomotionStage(Stage):
+    """Observation and goal in, command out, every cycle."""
+
+    @abstractmethod
+    def step(self, obs: Observation, goal: Pose2) -> Command:
+        """Command for this cycle."""
+
+
+class ComposedLocomotion(LocomotionStage):
+    """A footstep stage followed by a COM stage, each timed on its own."""
+
+    def __init__(self, footstep: FootstepStage, com: ComStage, name: str = "") -> None:
+        super().__init__(None, footstep.robot, footstep.dt)
+        self.footstep = footstep
+        self.com = com
+        self.name = name
+        self.sub_timings_ns = {"footstep": 0, "com": 0}
+
+    def reset(self, obs: Observation) -> None:
+        self.footstep.reset(obs)
+        self.com.reset(obs)
+
+    def step(self, obs: Observation, goal: Pose2) -> Command:
+        clock = time.perf_counter_ns
+        t0 = clock()
+        plan = self.footstep.plan(obs, goal, self.com.swing_latched, self.com.time_to_touchdown)
+        t1 = clock()
+        command = self.com.step(obs, plan)
+        t2 = clock()
+        timings = self.sub_timings_ns
+        timings["footstep"] = t1 - t0
+        timings["com"] = t2 - t1
+        return command
+
+    def stats(self) -> dict[str, Any]:
+        return {**self.footstep.stats(), **self.com.stats()}
+
+
+class IkStage(Stage):
+    """Whole-body inverse kinematics: command in, joint position targets out."""
+
+    produces_joint_targets: ClassVar[bool] = True
+
+    @abstractmethod
+    def solve(self, command: Command, obs: Observation) -> np.ndarray | None:
+        """Joint position targets [rad] for this cycle."""

@@ -1,0 +1,1 @@
+"""Continuous COM stages."""

@@ -1,0 +1,287 @@
+"""ZMP manipulation that restores standing at touchdown (Sugihara 2016; the paper's section 3).
+
+Per horizontal axis, with ``P`` the support sole centre, ``S`` the target footstep's sole
+centre, ``xi = x + xd / zeta`` the capture point and ``T`` the time left to touchdown, the
+ZMP minimising the integral of ``(x_Z - x_P)^2`` subject to ``xi(t + T) = S`` is eq. (11),
+written here in the form that cannot overflow for large ``zeta T``::
+
+    x_Z = P + 2 (xi - P - e (S - P)) / (1 - e^2),   e = exp(-zeta max(T, T_min))
+
+``T_min`` (``min_remaining_time``) floors the remaining time, since the gain grows as
+``1 / sinh(zeta T)``. The ZMP is then saturated into the support polygon: the hull of both
+soles in double support, the support sole in single support.
+
+A step runs as follows. When the footstep stage asks for a step, its touchdown time is set
+``step_time`` ahead. The ZMP law runs in double support until its (unsaturated) ZMP lies in
+the support sole; the swing foot then lifts off (and is latched). Touchdown is postponed
+while the swing foot is still down so that a swing lasts at least ``min_swing_time``. The
+swing foot follows the minimum-acceleration law (16) in x, y and yaw, each cycle moving
+along the cubic that (16) is the initial acceleration of (so that the sampled motion lands
+exactly on the target with zero velocity), and a vertical profile ``h sin^2(pi u)`` over the
+swing's progress ``u``. With no step due, a capture-point regulator
+``x_Z = x_d + k (xi - x_d)`` holds the COM over the centre of the feet (for ``k = 2`` it is
+the ``T -> infinity`` limit of (11) and Sugihara's best regulator with ``q1 = q2 = 1``).
+
+Which COM state enters the law is the ``feedback`` setting: ``measured`` (the paper's closed
+loop: the observed state every cycle), ``reference`` (the stage integrates its own COM-ZMP
+state and never looks at the measured one), ``blend`` (the reference is pulled towards the
+measured state by ``blend_gain`` each cycle). The reference is integrated exactly with the
+commanded ZMP and is what a whole-body IK should track.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from controllers.base import ComStage
+from controllers.geometry import clip_to_sole, in_sole, project, support_polygon
+from controllers.lipm import LipmStepper
+from controllers.params import ParameterError, param
+from controllers.registry import COM_STAGES
+from controllers.types import Command, Foot, FootstepPlan, Observation, Phase, Pose2, wrap_angle
+from robots import RobotDescription
+
+FEEDBACK_SCHEMES = ("measured", "reference", "blend")
+
+
+@dataclass(frozen=True)
+class ZmpSteppingParams:
+    """Parameters of the ZMP-stepping COM stage."""
+
+    step_time: float = param(0.8, "s", "stepping time T from the start of a step to touchdown", gt=0.0)
+    min_remaining_time: float = param(
+        0.01, "s", "floor on the remaining time T in the ZMP law (11)", gt=0.0
+    )
+    min_swing_time: float = param(
+        0.3, "s", "touchdown is postponed while the foot is down so a swing lasts this long", gt=0.0
+    )
+    swing_height: float | None = param(
+        None, "m", "apex h of the vertical swing profile h sin^2(pi u); default: the robot's", ge=0.0
+    )
+    standing_gain: float = param(
+        2.0, "-", "gain k of the standing regulator x_Z = x_d + k (xi - x_d)", gt=1.0
+    )
+    liftoff_margin: float = param(
+        0.0, "m", "lift-off once the law's ZMP is this far inside the support sole", ge=0.0
+    )
+    feedback: str = param(
+        "measured", "-", "COM state entering the law", choices=FEEDBACK_SCHEMES
+    )
+    blend_gain: float = param(
+        0.02, "-", "share of the measured-minus-reference error removed per cycle (blend)", ge=0.0, le=1.0
+    )
+
+    def __post_init__(self) -> None:
+        if not self.min_swing_time < self.step_time:
+            raise ParameterError(
+                f"min_swing_time = {self.min_swing_time} s must be < step_time = {self.step_time} s"
+            )
+        if not self.min_remaining_time < self.min_swing_time:
+            raise ParameterError(
+                f"min_remaining_time = {self.min_remaining_time} s must be < "
+                f"min_swing_time = {self.min_swing_time} s"
+            )
+
+
+def zmp_law(xi: float, p: float, s: float, zeta: float, remaining: float) -> float:
+    """Eq. (11), overflow-safe: the ZMP that puts the capture point on ``s`` at touchdown."""
+    e = math.exp(-zeta * remaining)
+    return p + 2.0 * (xi - p - e * (s - p)) / (1.0 - e * e)
+
+
+def min_acceleration_step(x: float, v: float, target: float, remaining: float, h: float) -> tuple[float, float]:
+    """Advance by ``h`` along the minimum-acceleration cubic reaching ``target`` at rest.
+
+    The cubic's initial acceleration is eq. (16), ``6/T ((x_d - x)/T - 2 v / 3)``.
+    """
+    if remaining <= h:
+        return target, 0.0
+    T = remaining
+    e = target - x
+    a0 = 6.0 * e / (T * T) - 4.0 * v / T
+    jerk = -12.0 * e / (T * T * T) + 6.0 * v / (T * T)
+    return (
+        x + v * h + 0.5 * a0 * h * h + jerk * h * h * h / 6.0,
+        v + a0 * h + 0.5 * jerk * h * h,
+    )
+
+
+@COM_STAGES.register("zmp-stepping")
+class ZmpStepping(ComStage):
+    """The paper's continuous controller: closed-form ZMP law (11) and swing law (16)."""
+
+    Params = ZmpSteppingParams
+    summary = "closed-form ZMP law (11) placing the capture point on the target at touchdown"
+
+    def __init__(self, params: ZmpSteppingParams, robot: RobotDescription, dt: float) -> None:
+        super().__init__(params, robot, dt)
+        self.zeta = robot.zeta
+        self._lipm = LipmStepper(self.zeta, dt)
+        self._height = robot.swing_height if params.swing_height is None else params.swing_height
+        self._sole = robot.sole
+        self._sole_cx = 0.5 * (robot.sole.x_min + robot.sole.x_max)
+        self._sole_cy = 0.5 * (robot.sole.y_min + robot.sole.y_max)
+        self._reset_state()
+
+    def _reset_state(self) -> None:
+        self._x = self._y = self._vx = self._vy = 0.0
+        self._t_touchdown: float | None = None
+        self._swing: Foot | None = None
+        self._t_liftoff = 0.0
+        self._swing_state = [0.0] * 6  # x, y, yaw and their rates
+        self._target: Pose2 | None = None
+        self.steps = 0
+        self.postponed = 0
+        self.saturated_cycles = 0
+
+    def reset(self, obs: Observation) -> None:
+        self._reset_state()
+        self._x, self._y = obs.p_world_com[0], obs.p_world_com[1]
+        self._vx, self._vy = obs.v_world_com[0], obs.v_world_com[1]
+
+    def stats(self) -> dict:
+        return {
+            "touchdowns": self.steps,
+            "touchdowns_postponed": self.postponed,
+            "zmp_saturated_cycles": self.saturated_cycles,
+        }
+
+    @property
+    def swing_latched(self) -> Foot | None:
+        return self._swing
+
+    @property
+    def time_to_touchdown(self) -> float | None:
+        return self._time_left
+
+    _time_left: float | None = None
+
+    def sole_centre(self, pose: Pose2) -> tuple[float, float]:
+        """World position of the sole centre of a foot at ``pose``."""
+        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+        return pose.x + c * self._sole_cx - s * self._sole_cy, pose.y + s * self._sole_cx + c * self._sole_cy
+
+    def _update_reference(self, obs: Observation) -> None:
+        scheme = self.params.feedback
+        if scheme == "measured":
+            self._x, self._y = obs.p_world_com[0], obs.p_world_com[1]
+            self._vx, self._vy = obs.v_world_com[0], obs.v_world_com[1]
+        elif scheme == "blend":
+            k = self.params.blend_gain
+            self._x += k * (obs.p_world_com[0] - self._x)
+            self._y += k * (obs.p_world_com[1] - self._y)
+            self._vx += k * (obs.v_world_com[0] - self._vx)
+            self._vy += k * (obs.v_world_com[1] - self._vy)
+
+    def step(self, obs: Observation, plan: FootstepPlan) -> Command:
+        self._update_reference(obs)
+        params = self.params
+        t = obs.t
+        zeta = self.zeta
+        xi_x = self._x + self._vx / zeta
+        xi_y = self._y + self._vy / zeta
+        left, right = obs.T_world_left, obs.T_world_right
+        sole = self._sole
+        T_world_left, T_world_right = left, right
+        z_left = z_right = 0.0
+        touchdown = False
+        phase = Phase.DOUBLE
+        swing = self._swing
+        target = plan.T_world_target if plan.T_world_target is not None else self._target
+        if swing is None and plan.swing is None:
+            # no step due: capture-point regulator towards the centre of the feet
+            self._t_touchdown = None
+            self._time_left = None
+            lx, ly = self.sole_centre(left)
+            rx, ry = self.sole_centre(right)
+            mx, my = 0.5 * (lx + rx), 0.5 * (ly + ry)
+            k = params.standing_gain
+            zx, zy = mx + k * (xi_x - mx), my + k * (xi_y - my)
+            zmp = project(support_polygon(left, right, sole), zx, zy)
+        else:
+            if swing is None:
+                support = plan.swing.other
+            else:
+                support = swing.other
+            T_world_support = obs.foot(support)
+            px, py = self.sole_centre(T_world_support)
+            sx, sy = self.sole_centre(target)
+            if self._t_touchdown is None:
+                self._t_touchdown = t + params.step_time
+            if swing is None:
+                remaining = max(self._t_touchdown - t, params.min_remaining_time)
+                zx = zmp_law(xi_x, px, sx, zeta, remaining)
+                zy = zmp_law(xi_y, py, sy, zeta, remaining)
+                if in_sole(T_world_support, sole, zx, zy, params.liftoff_margin):
+                    swing = self._liftoff(plan.swing, obs, t)
+                elif self._t_touchdown - t < params.min_swing_time:
+                    self._t_touchdown = t + params.min_swing_time
+                    self.postponed += 1
+            if swing is None:
+                self._time_left = self._t_touchdown - t
+                zmp = project(support_polygon(left, right, sole), zx, zy)
+            else:
+                time_left = self._t_touchdown - t
+                self._time_left = time_left
+                remaining = max(time_left, params.min_remaining_time)
+                zx = zmp_law(xi_x, px, sx, zeta, remaining)
+                zy = zmp_law(xi_y, py, sy, zeta, remaining)
+                zmp = clip_to_sole(T_world_support, sole, zx, zy)
+                pose, z, touchdown = self._swing_motion(target, t, time_left)
+                if swing is Foot.LEFT:
+                    T_world_left, z_left = pose, z
+                else:
+                    T_world_right, z_right = pose, z
+                phase = Phase.single(support)
+            if zmp[0] != zx or zmp[1] != zy:
+                self.saturated_cycles += 1
+        self._target = target
+        # integrate the reference COM-ZMP state over the cycle
+        self._x, self._vx = self._lipm.step(self._x, self._vx, zmp[0])
+        self._y, self._vy = self._lipm.step(self._y, self._vy, zmp[1])
+        command = Command(
+            phase=phase,
+            p_world_com=(self._x, self._y, self.robot.com_height),
+            v_world_com=(self._vx, self._vy, 0.0),
+            p_world_zmp=zmp,
+            T_world_left=T_world_left,
+            T_world_right=T_world_right,
+            z_left=z_left,
+            z_right=z_right,
+            swing=swing if swing is not None else plan.swing,
+            T_world_target=target if (swing is not None or plan.swing is not None) else None,
+            time_to_touchdown=self._time_left,
+            touchdown=touchdown,
+        )
+        if touchdown:
+            self._swing = None
+            self._t_touchdown = None
+            self._time_left = None
+            self.steps += 1
+        return command
+
+    def _liftoff(self, foot: Foot, obs: Observation, t: float) -> Foot:
+        self._swing = foot
+        self._t_liftoff = t
+        if self._t_touchdown - t < self.params.min_swing_time:
+            self._t_touchdown = t + self.params.min_swing_time
+            self.postponed += 1
+        pose = obs.foot(foot)
+        self._swing_state = [pose.x, pose.y, pose.yaw, 0.0, 0.0, 0.0]
+        return foot
+
+    def _swing_motion(self, target: Pose2, t: float, time_left: float) -> tuple[Pose2, float, bool]:
+        """Advance the swing foot one cycle; returns its pose, height and touchdown flag."""
+        st = self._swing_state
+        h = self.dt
+        x, vx = min_acceleration_step(st[0], st[3], target.x, time_left, h)
+        y, vy = min_acceleration_step(st[1], st[4], target.y, time_left, h)
+        yaw_goal = st[2] + wrap_angle(target.yaw - st[2])
+        yaw, vyaw = min_acceleration_step(st[2], st[5], yaw_goal, time_left, h)
+        self._swing_state = [x, y, yaw, vx, vy, vyaw]
+        touchdown = time_left <= h + 1e-9
+        duration = self._t_touchdown - self._t_liftoff
+        u = min(max((t + h - self._t_liftoff) / duration, 0.0), 1.0)
+        z = 0.0 if touchdown else self._height * math.sin(math.pi * u) ** 2
+        return Pose2(x, y, yaw), z, touchdown

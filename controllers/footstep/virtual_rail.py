@@ -1,0 +1,297 @@
+"""Virtual-rail footstep controller (Kobayashi & Sugihara 2009; the paper's section 2).
+
+The nominal body path from the current body configuration ``phi_B0`` to the goal is the
+linear interpolation (2) ``phi_B(s) = s phi_B^d + (1 - s) phi_B0`` (yaw interpolated along
+the wrapped difference). Each foot has a rail (3)-(6): the body path offset by its
+canonical placement ``{0, +-w, 0}``. With one foot as support, the other foot may be placed
+in an *allowable stepping region*: a convex polygon of positions and an interval of yaws in
+the support foot's frame (given for the left foot in the right foot's frame, mirrored for
+the right foot). For each foot the stage finds the largest ``s`` whose rail point lies in
+that region; the foot with the larger ``s`` swings. Nothing forces alternation.
+
+Choices made here (not in the paper):
+- ``phi_B0`` is the mid-feet frame of the *stance*: the feet poses where they last stood
+  on the ground (a foot re-anchors after moving more than a dead band), so that the rails
+  do not move with the swing foot and noise in measured feet poses does not shake them.
+- The swing foot is latched by the COM stage once it lifts off; its target is still
+  re-evaluated every cycle.
+- The robot stands when both feet are within a tolerance of their rail ends (``s = 1``).
+  A foot whose best target is where it already stands yields to the other foot; a tie in
+  ``s`` goes to the foot with further to go to its rail end.
+- The largest feasible ``s``: the yaw interval gives an interval of ``s`` in closed form
+  (the rail yaw is linear in ``s``); on it, ``samples`` points are tested against the
+  polygon at once (numpy), then bisection refines between the last feasible sample and the
+  next one. The result is cached on its inputs (goal, stance, latched foot), so a cycle in
+  which nothing changed costs a dictionary look-up; any change recomputes in that cycle.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from controllers.base import FootstepStage
+from controllers.geometry import halfplanes, is_convex_ccw, project
+from controllers.params import ParameterError, param
+from controllers.registry import FOOTSTEP_STAGES
+from controllers.types import Foot, FootstepPlan, Observation, Pose2, mid_pose, wrap_angle
+from robots import RobotDescription
+
+@dataclass(frozen=True)
+class VirtualRailParams:
+    """Parameters of the virtual-rail footstep stage."""
+
+    rail_half_width: float | None = param(
+        None, "m", "half stance width w of the rails (3)-(6); default: the robot's", gt=0.0
+    )
+    region: tuple[tuple[float, float], ...] | None = param(
+        None,
+        "m",
+        "allowable positions of the left foot in the right foot's frame, a convex polygon "
+        "[[x, y], ...] counter-clockwise (mirrored for the right foot); default: the robot's",
+    )
+    region_yaw: tuple[float, float] | None = param(
+        None,
+        "deg",
+        "allowable yaw [min, max] of the left foot relative to the right foot "
+        "(mirrored for the right foot); default: the robot's",
+    )
+    goal_tolerance: float = param(
+        0.002, "m", "a foot this close to its rail end (and within goal_tolerance_yaw) has arrived", gt=0.0
+    )
+    goal_tolerance_yaw: float = param(1.0, "deg", "yaw tolerance of arrival", gt=0.0)
+    samples: int = param(48, "-", "rail samples tested at once in the search for the largest s", ge=2)
+    refine: int = param(10, "-", "bisection steps refining s after the sampled search", ge=0)
+    stance_deadband: float = param(
+        0.001, "m", "a foot on the ground re-anchors the rails after moving this far", ge=0.0
+    )
+    stance_deadband_yaw: float = param(0.5, "deg", "yaw dead band of re-anchoring", ge=0.0)
+
+
+class StepRegion:
+    """Allowable stepping region of a swing foot in its support foot's frame.
+
+    Args:
+        polygon: left-foot positions in the right-foot frame [m], convex, CCW.
+        yaw_range: left-foot yaw relative to the right foot [rad].
+    """
+
+    def __init__(self, polygon: tuple[tuple[float, float], ...], yaw_range: tuple[float, float]):
+        if not is_convex_ccw(polygon):
+            raise ParameterError(
+                f"region {polygon}: must be a convex polygon with vertices counter-clockwise"
+            )
+        lo, hi = yaw_range
+        if not lo < hi:
+            raise ParameterError(f"region_yaw {tuple(math.degrees(a) for a in yaw_range)}: needs min < max")
+        self.polygon = tuple(tuple(map(float, v)) for v in polygon)
+        self.yaw_range = (float(lo), float(hi))
+        rows = np.array(halfplanes(self.polygon))
+        self.A = rows[:, :2].copy()
+        self.b = rows[:, 2].copy()
+        self._rows = halfplanes(self.polygon)
+
+    def contains(self, x: float, y: float, tol: float = 1e-9) -> bool:
+        """Whether a left-foot position (right-foot frame) lies in the polygon."""
+        return all(ax * x + ay * y <= b + tol for ax, ay, b in self._rows)
+
+    def local(self, support: Pose2, foot: Pose2, swing: Foot) -> tuple[float, float, float]:
+        """Swing ``foot`` pose in the (mirrored) frame of ``support``: (x, y, yaw)."""
+        x, y = support.inverse_apply(foot.x, foot.y)
+        yaw = wrap_angle(foot.yaw - support.yaw)
+        side = swing.side
+        return x, side * y, side * yaw
+
+    def admits(self, support: Pose2, foot: Pose2, swing: Foot, tol: float = 1e-7) -> bool:
+        """Whether ``foot`` (the swing foot) is in the region of ``support``."""
+        x, y, yaw = self.local(support, foot, swing)
+        lo, hi = self.yaw_range
+        return self.contains(x, y, tol) and lo - tol <= yaw <= hi + tol
+
+
+@FOOTSTEP_STAGES.register("virtual-rail")
+class VirtualRail(FootstepStage):
+    """The paper's discrete controller: next footstep on virtual rails, largest s wins."""
+
+    Params = VirtualRailParams
+    summary = "virtual rails, largest rail parameter s on the allowable region (Kobayashi 2009)"
+
+    def __init__(self, params: VirtualRailParams, robot: RobotDescription, dt: float) -> None:
+        super().__init__(params, robot, dt)
+        self.w = params.rail_half_width if params.rail_half_width is not None else robot.rail_half_width
+        polygon = params.region if params.region is not None else robot.step_region
+        yaw_range = (
+            tuple(math.radians(a) for a in params.region_yaw)
+            if params.region_yaw is not None
+            else robot.step_yaw_range
+        )
+        self.region = StepRegion(polygon, yaw_range)
+        canonical = (0.0, 2.0 * self.w)
+        if not (self.region.contains(*canonical) and yaw_range[0] <= 0.0 <= yaw_range[1]):
+            raise ParameterError(
+                f"region {self.region.polygon}: must contain the canonical stance "
+                f"(0, 2w) = (0, {2.0 * self.w:g}) m with yaw 0"
+            )
+        self._unit = np.linspace(0.0, 1.0, params.samples)
+        self._tol = params.goal_tolerance
+        self._tol_yaw = math.radians(params.goal_tolerance_yaw)
+        self._deadband_yaw = math.radians(params.stance_deadband_yaw)
+        self._anchor: list[Pose2 | None] = [None, None]
+        self._cache_key: tuple | None = None
+        self._cache_plan: FootstepPlan | None = None
+        self.evaluations = 0  # cold evaluations (cache misses)
+
+    def reset(self, obs: Observation) -> None:
+        self._anchor = [obs.T_world_left, obs.T_world_right]
+        self._cache_key = None
+        self._cache_plan = None
+        self.evaluations = 0
+
+    def stats(self) -> dict:
+        return {"footstep_evaluations": self.evaluations}
+
+    # -- rails --------------------------------------------------------------------------
+
+    def rail_end(self, goal: Pose2, foot: Foot) -> Pose2:
+        """Rail end of ``foot``: its canonical placement at the goal."""
+        return goal.compose(0.0, foot.side * self.w)
+
+    def rail_point(self, body0: Pose2, goal: Pose2, foot: Foot, s: float) -> Pose2:
+        """Point of ``foot``'s rail at parameter ``s`` (eqs. 2-6)."""
+        yaw = body0.yaw + s * wrap_angle(goal.yaw - body0.yaw)
+        off = foot.side * self.w
+        return Pose2(
+            body0.x + s * (goal.x - body0.x) - off * math.sin(yaw),
+            body0.y + s * (goal.y - body0.y) + off * math.cos(yaw),
+            yaw,
+        )
+
+    def largest_s(self, body0: Pose2, goal: Pose2, support: Pose2, swing: Foot) -> float | None:
+        """Largest s in [0, 1] whose rail point of ``swing`` is allowable, None if none is."""
+        side = swing.side
+        dyaw = wrap_angle(goal.yaw - body0.yaw)
+        rel0 = side * wrap_angle(body0.yaw - support.yaw)
+        d = side * dyaw
+        lo, hi = self.region.yaw_range
+        if abs(d) < 1e-12:
+            if not lo - 1e-12 <= rel0 <= hi + 1e-12:
+                return None
+            s_a, s_b = 0.0, 1.0
+        else:
+            s1, s2 = (lo - rel0) / d, (hi - rel0) / d
+            s_a, s_b = max(0.0, min(s1, s2)), min(1.0, max(s1, s2))
+            if s_a > s_b:
+                return None
+        S = s_a + (s_b - s_a) * self._unit
+        yaw = body0.yaw + S * dyaw
+        off = side * self.w
+        ex = body0.x - support.x + S * (goal.x - body0.x) - off * np.sin(yaw)
+        ey = body0.y - support.y + S * (goal.y - body0.y) + off * np.cos(yaw)
+        c, s = math.cos(support.yaw), math.sin(support.yaw)
+        qx = c * ex + s * ey
+        qy = side * (c * ey - s * ex)
+        A, b = self.region.A, self.region.b
+        inside = np.all(np.outer(A[:, 0], qx) + np.outer(A[:, 1], qy) <= b[:, None] + 1e-12, axis=0)
+        idx = np.flatnonzero(inside)
+        if idx.size == 0:
+            return None
+        i = int(idx[-1])
+        if i == len(S) - 1:
+            return float(S[i])
+        s_in, s_out = float(S[i]), float(S[i + 1])
+        for _ in range(self.params.refine):
+            s_mid = 0.5 * (s_in + s_out)
+            p = self.rail_point(body0, goal, swing, s_mid)
+            x, y = support.inverse_apply(p.x, p.y)
+            if self.region.contains(x, side * y, 1e-12):
+                s_in = s_mid
+            else:
+                s_out = s_mid
+        return s_in
+
+    # -- decision ------------------------------------------------------------------------
+
+    def _arrived(self, pose: Pose2, end: Pose2) -> bool:
+        dist, dyaw = pose.distance(end)
+        return dist <= self._tol and dyaw <= self._tol_yaw
+
+    def _fallback(self, body0: Pose2, goal: Pose2, support: Pose2, swing: Foot) -> Pose2:
+        """No rail point is allowable: the region point nearest to the rail start."""
+        p = self.rail_point(body0, goal, swing, 0.0)
+        x, y = support.inverse_apply(p.x, p.y)
+        side = swing.side
+        qx, qy = project(self.region.polygon, x, side * y)
+        lo, hi = self.region.yaw_range
+        rel = min(max(side * wrap_angle(p.yaw - support.yaw), lo), hi)
+        return support.compose(qx, side * qy, side * rel)
+
+    def _update_anchors(self, obs: Observation) -> None:
+        for foot in (Foot.LEFT, Foot.RIGHT):
+            if not obs.in_contact(foot):
+                continue
+            pose = obs.foot(foot)
+            anchor = self._anchor[foot]
+            if anchor is None:
+                self._anchor[foot] = pose
+                continue
+            dist, dyaw = anchor.distance(pose)
+            if dist > self.params.stance_deadband or dyaw > self._deadband_yaw:
+                self._anchor[foot] = pose
+
+    def plan(
+        self,
+        obs: Observation,
+        goal: Pose2,
+        swing_latched: Foot | None,
+        time_to_touchdown: float | None,
+    ) -> FootstepPlan:
+        self._update_anchors(obs)
+        left, right = self._anchor
+        key = (goal, left, right, swing_latched)
+        if key == self._cache_key:
+            return self._cache_plan
+        plan = self.decide(goal, left, right, swing_latched)
+        self._cache_key, self._cache_plan = key, plan
+        self.evaluations += 1
+        return plan
+
+    def decide(
+        self, goal: Pose2, left: Pose2, right: Pose2, swing_latched: Foot | None = None
+    ) -> FootstepPlan:
+        """The footstep decision from the stance (``left``, ``right``) towards ``goal``."""
+        stance = (left, right)
+        body0 = mid_pose(left, right)
+        ends = (self.rail_end(goal, Foot.LEFT), self.rail_end(goal, Foot.RIGHT))
+        if swing_latched is None:
+            if self._arrived(left, ends[0]) and self._arrived(right, ends[1]):
+                return FootstepPlan(None, None, 1.0, standing=True)
+            candidates = (Foot.LEFT, Foot.RIGHT)
+        else:
+            candidates = (swing_latched,)
+        options = []
+        for foot in candidates:
+            support = stance[foot.other]
+            s = self.largest_s(body0, goal, support, foot)
+            if s is None:
+                continue
+            target = self.rail_point(body0, goal, foot, s)
+            if swing_latched is None and self._arrived(stance[foot], target):
+                continue  # stepping would not move this foot
+            dist, dyaw = stance[foot].distance(ends[foot])
+            options.append((s, dist + self.w * dyaw, foot, target))
+        if not options:
+            if swing_latched is not None:
+                foot = swing_latched
+            else:
+                # no allowable rail point: the foot further from its end recovers the stance
+                gaps = [sum(stance[f].distance(ends[f])) for f in (Foot.LEFT, Foot.RIGHT)]
+                foot = Foot.LEFT if gaps[0] >= gaps[1] else Foot.RIGHT
+            target = self._fallback(body0, goal, stance[foot.other], foot)
+            if swing_latched is None and self._arrived(stance[foot], target):
+                return FootstepPlan(None, None, 0.0, standing=True)
+            return FootstepPlan(foot, target, 0.0)
+        options.sort(key=lambda o: (round(o[0], 9), o[1]), reverse=True)
+        s, _, foot, target = options[0]
+        return FootstepPlan(foot, target, s)

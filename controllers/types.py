@@ -1,0 +1,166 @@
+"""Types that cross the controller boundary: poses, observations, commands.
+
+Per-cycle types are mutable ``slots`` dataclasses (cheap to build 1000 times a second);
+angles are radians, lengths metres, frames named in the fields (``T_world_left`` is the
+left foot's planar pose in the world frame).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+
+TWO_PI = 2.0 * math.pi
+
+
+def wrap_angle(angle: float) -> float:
+    """Wrap an angle to [-pi, pi) [rad]."""
+    return (angle + math.pi) % TWO_PI - math.pi
+
+
+class Foot(enum.IntEnum):
+    """A foot."""
+
+    LEFT = 0
+    RIGHT = 1
+
+    @property
+    def other(self) -> Foot:
+        """The opposite foot."""
+        return Foot.RIGHT if self is Foot.LEFT else Foot.LEFT
+
+    @property
+    def side(self) -> float:
+        """+1 for the left foot, -1 for the right (the sign of its lateral offset)."""
+        return 1.0 if self is Foot.LEFT else -1.0
+
+    @property
+    def label(self) -> str:
+        """Lower-case name."""
+        return self.name.lower()
+
+
+class Phase(enum.IntEnum):
+    """Support phase."""
+
+    DOUBLE = 0  # both feet on the ground
+    LEFT_SUPPORT = 1  # single support on the left foot (the right foot swings)
+    RIGHT_SUPPORT = 2  # single support on the right foot (the left foot swings)
+
+    @staticmethod
+    def single(support: Foot) -> Phase:
+        """Single-support phase on ``support``."""
+        return Phase.LEFT_SUPPORT if support is Foot.LEFT else Phase.RIGHT_SUPPORT
+
+    @property
+    def support(self) -> Foot | None:
+        """The support foot in single support, None in double support."""
+        if self is Phase.LEFT_SUPPORT:
+            return Foot.LEFT
+        if self is Phase.RIGHT_SUPPORT:
+            return Foot.RIGHT
+        return None
+
+
+class Pose2(NamedTuple):
+    """Planar configuration phi = {x, y, theta} of a body part in the world frame."""
+
+    x: float  # [m]
+    y: float  # [m]
+    yaw: float  # [rad]
+
+    def compose(self, x: float, y: float, yaw: float = 0.0) -> Pose2:
+        """This pose followed by a local offset (x, y, yaw) expressed in this frame."""
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        return Pose2(self.x + c * x - s * y, self.y + s * x + c * y, self.yaw + yaw)
+
+    def inverse_apply(self, x: float, y: float) -> tuple[float, float]:
+        """Coordinates of the world point (x, y) in this frame."""
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        dx, dy = x - self.x, y - self.y
+        return c * dx + s * dy, -s * dx + c * dy
+
+    def distance(self, other: Pose2) -> tuple[float, float]:
+        """Planar distance [m] and absolute wrapped yaw difference [rad] to ``other``."""
+        return (
+            math.hypot(other.x - self.x, other.y - self.y),
+            abs(wrap_angle(other.yaw - self.yaw)),
+        )
+
+
+def mid_pose(a: Pose2, b: Pose2) -> Pose2:
+    """Mid-feet frame: midpoint of the positions, mean of the (wrapped) yaws."""
+    return Pose2(0.5 * (a.x + b.x), 0.5 * (a.y + b.y), b.yaw + 0.5 * wrap_angle(a.yaw - b.yaw))
+
+
+@dataclass(slots=True)
+class Observation:
+    """What the controllers read from the plant each cycle."""
+
+    t: float  # [s]
+    p_world_com: tuple[float, float, float]  # [m]
+    v_world_com: tuple[float, float, float]  # [m/s]
+    T_world_left: Pose2  # left foot frame (sole centre below the ankle), planar
+    T_world_right: Pose2
+    z_left: float  # [m] height of the left sole above the ground
+    z_right: float  # [m]
+    contact_left: bool
+    contact_right: bool
+    p_world_zmp: tuple[float, float] | None = None  # [m] measured ZMP / CoP
+    q_joints: np.ndarray | None = None  # [rad] joint positions, where the plant has them
+    dq_joints: np.ndarray | None = None  # [rad/s]
+
+    def foot(self, foot: Foot) -> Pose2:
+        """Planar pose of ``foot``."""
+        return self.T_world_left if foot is Foot.LEFT else self.T_world_right
+
+    def in_contact(self, foot: Foot) -> bool:
+        """Whether ``foot`` touches the ground."""
+        return self.contact_left if foot is Foot.LEFT else self.contact_right
+
+    @property
+    def T_world_body(self) -> Pose2:
+        """Body configuration taken as the mid-feet frame."""
+        return mid_pose(self.T_world_left, self.T_world_right)
+
+
+@dataclass(slots=True)
+class FootstepPlan:
+    """Output of a footstep stage: the next footstep and which foot takes it."""
+
+    swing: Foot | None  # None: no step is due (stand)
+    T_world_target: Pose2 | None  # target footstep of the swing foot
+    s: float = 0.0  # rail parameter of the target (virtual rails), 1 at the goal
+    standing: bool = False  # the goal is reached
+
+    @property
+    def support(self) -> Foot | None:
+        """The support foot of the planned step."""
+        return None if self.swing is None else self.swing.other
+
+
+@dataclass(slots=True)
+class Command:
+    """Output of a locomotion stage: references for the IK or a reduced-model plant."""
+
+    phase: Phase
+    p_world_com: tuple[float, float, float]  # [m] COM reference (after this cycle)
+    v_world_com: tuple[float, float, float]  # [m/s]
+    p_world_zmp: tuple[float, float]  # [m] desired ZMP over this cycle
+    T_world_left: Pose2  # left foot reference (after this cycle)
+    T_world_right: Pose2
+    z_left: float = 0.0  # [m] sole height reference
+    z_right: float = 0.0
+    swing: Foot | None = None  # the latched swing foot, or the foot about to swing
+    T_world_target: Pose2 | None = None  # current footstep target
+    time_to_touchdown: float | None = None  # [s]
+    touchdown: bool = False  # the swing foot lands at the end of this cycle
+    extras: dict[str, float] = field(default_factory=dict)  # stage-specific figures to trace
+
+    def foot(self, foot: Foot) -> Pose2:
+        """Reference planar pose of ``foot``."""
+        return self.T_world_left if foot is Foot.LEFT else self.T_world_right

@@ -1,0 +1,176 @@
+"""One simulation: observe -> locomotion -> IK -> plant, every cycle, each stage timed."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from controllers import IK_STAGES, build_locomotion
+from controllers.types import Foot, Pose2, wrap_angle
+from workbench.config import RunConfig
+from workbench.plants import PLANTS
+
+TRACE_COLUMNS = (
+    "t",
+    "com_x", "com_y", "com_z", "com_vx", "com_vy",
+    "cp_x", "cp_y",
+    "zmp_des_x", "zmp_des_y",
+    "zmp_x", "zmp_y",
+    "com_ref_x", "com_ref_y",
+    "left_x", "left_y", "left_yaw", "left_z",
+    "right_x", "right_y", "right_yaw", "right_z",
+    "phase", "swing",
+    "target_x", "target_y", "target_yaw",
+    "goal_x", "goal_y", "goal_yaw",
+    "time_to_touchdown",
+)  # fmt: skip
+"""Trace columns: SI units, yaw in rad; ``zmp`` is the applied (lipm) or measured ZMP;
+``phase`` 0 double, 1 left support, 2 right support; ``swing`` -1 none, 0 left, 1 right."""
+
+STAGES = ("footstep", "com", "locomotion", "ik", "plant", "cycle")
+
+
+@dataclass
+class RunResult:
+    """Everything a run produced."""
+
+    trace: np.ndarray  # (cycles, len(TRACE_COLUMNS))
+    timings_ns: dict[str, np.ndarray]  # stage -> per-cycle ns
+    footsteps: list[dict[str, Any]]
+    fell: bool
+    fall_time_s: float | None
+    fall_reason: str
+    sim_time_s: float
+    wall_time_s: float
+    stats: dict[str, Any] = field(default_factory=dict)
+    final_body: Pose2 | None = None
+
+
+def initial_stance(config: RunConfig) -> tuple[Pose2, Pose2]:
+    """Feet of the robot standing at the origin at the rail half-width."""
+    w = config.robot.rail_half_width
+    return Pose2(0.0, w, 0.0), Pose2(0.0, -w, 0.0)
+
+
+def simulate(config: RunConfig, progress: Any = None) -> RunResult:
+    """Run ``config`` to the end of its scenario (or a fall) and return what it produced.
+
+    Args:
+        config: validated configuration.
+        progress: optional callable ``progress(t)`` called about every simulated second.
+    """
+    robot, dt = config.robot, config.dt
+    scenario = config.scenario
+    plant = PLANTS.get(config.plant.kind)(config.plant.params, robot, dt)
+    locomotion = build_locomotion(config.locomotion_kind, config.locomotion, robot, dt)
+    ik = IK_STAGES.get(config.ik.kind)(config.ik.params, robot, dt)
+    try:
+        return _loop(config, plant, locomotion, ik, progress)
+    finally:
+        plant.close()
+
+
+def _loop(config, plant, locomotion, ik, progress) -> RunResult:
+    dt = config.dt
+    scenario = config.scenario
+    n = int(round(scenario.duration / dt))
+    left0, right0 = initial_stance(config)
+    obs = plant.reset(left0, right0)
+    locomotion.reset(obs)
+    ik.reset(obs)
+    zeta = config.robot.zeta
+    clock = time.perf_counter_ns
+    sub = locomotion.sub_timings_ns
+    sub_names = tuple(sub)
+    t_loco = np.zeros(n, dtype=np.int64)
+    t_ik = np.zeros(n, dtype=np.int64)
+    t_plant = np.zeros(n, dtype=np.int64)
+    t_cycle = np.zeros(n, dtype=np.int64)
+    t_sub = {name: np.zeros(n, dtype=np.int64) for name in sub_names}
+    rows: list[tuple] = []
+    footsteps: list[dict[str, Any]] = []
+    pushes = list(scenario.pushes)
+    standing_goal = obs.T_world_body
+    wall0 = time.perf_counter()
+    next_report = 1.0
+    cycles = 0
+    for k in range(n):
+        c0 = clock()
+        t = obs.t
+        goal = scenario.goal_at(t) or standing_goal
+        while pushes and pushes[0].t <= t + 1e-12:
+            push = pushes.pop(0)
+            plant.push(push.impulse, push.duration)
+        command = locomotion.step(obs, goal)
+        c1 = clock()
+        q = ik.solve(command, obs)
+        c2 = clock()
+        new_obs = plant.step(command, q)
+        c3 = clock()
+        com = obs.p_world_com
+        vel = obs.v_world_com
+        target = command.T_world_target
+        swing = command.swing
+        L, R = obs.T_world_left, obs.T_world_right
+        zmp = new_obs.p_world_zmp or (math.nan, math.nan)
+        rows.append((
+            t, com[0], com[1], com[2], vel[0], vel[1],
+            com[0] + vel[0] / zeta, com[1] + vel[1] / zeta,
+            command.p_world_zmp[0], command.p_world_zmp[1],
+            zmp[0], zmp[1],
+            command.p_world_com[0], command.p_world_com[1],
+            L.x, L.y, L.yaw, obs.z_left, R.x, R.y, R.yaw, obs.z_right,
+            int(command.phase), -1 if swing is None else int(swing),
+            *(target if target is not None else (math.nan, math.nan, math.nan)),
+            goal.x, goal.y, goal.yaw,
+            math.nan if command.time_to_touchdown is None else command.time_to_touchdown,
+        ))  # fmt: skip
+        if command.touchdown and swing is not None:
+            pose = command.foot(swing)
+            footsteps.append({
+                "t_s": round(new_obs.t, 6),
+                "foot": swing.label,
+                "x_m": pose.x,
+                "y_m": pose.y,
+                "yaw_deg": math.degrees(wrap_angle(pose.yaw)),
+            })  # fmt: skip
+        obs = new_obs
+        t_loco[k] = c1 - c0
+        t_ik[k] = c2 - c1
+        t_plant[k] = c3 - c2
+        for name in sub_names:
+            t_sub[name][k] = sub[name]
+        cycles = k + 1
+        t_cycle[k] = clock() - c0
+        if progress is not None and obs.t >= next_report:
+            progress(obs.t)
+            next_report += 1.0
+        if plant.fall.fell:
+            break
+    wall = time.perf_counter() - wall0
+    timings = {"locomotion": t_loco[:cycles], "ik": t_ik[:cycles], "plant": t_plant[:cycles]}
+    for name in sub_names:
+        timings[name] = t_sub[name][:cycles]
+    timings["cycle"] = t_cycle[:cycles]
+    stats = {**locomotion.stats(), **ik.stats(), **plant.stats()}
+    return RunResult(
+        trace=np.array(rows, dtype=float).reshape(-1, len(TRACE_COLUMNS)),
+        timings_ns=timings,
+        footsteps=footsteps,
+        fell=plant.fall.fell,
+        fall_time_s=plant.fall.time,
+        fall_reason=plant.fall.reason,
+        sim_time_s=obs.t,
+        wall_time_s=wall,
+        stats=stats,
+        final_body=obs.T_world_body,
+    )
+
+
+def foot_label(index: int) -> str:
+    """Trace ``swing`` code to a name."""
+    return "none" if index < 0 else Foot(index).label

@@ -1,0 +1,38 @@
+"""Where the bundled benchmark files live."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+PACKAGE_DIR = Path(__file__).resolve().parent
+
+
+def benchmarks_dir() -> Path:
+    """``benchmarks/`` of the source tree (editable install), else of the working directory."""
+    for root in (PACKAGE_DIR.parent, Path.cwd()):
+        if (root / "benchmarks").is_dir():
+            return root / "benchmarks"
+    return Path.cwd() / "benchmarks"
+
+
+def scenario_files() -> list[Path]:
+    """The bundled scenario files."""
+    return sorted((benchmarks_dir() / "scenarios").glob("*.toml"))
+
+
+def suite_files() -> list[Path]:
+    """The bundled suite files."""
+    return sorted((benchmarks_dir() / "suites").glob("*.toml"))
+
+
+def resolve_config(name: str | None, kind: str = "scenarios") -> Path | None:
+    """A config path: as given if it exists, else a bundled file of that name."""
+    if name is None:
+        return None
+    path = Path(name)
+    if path.exists():
+        return path
+    for candidate in (benchmarks_dir() / kind / name, benchmarks_dir() / kind / f"{name}.toml"):
+        if candidate.exists():
+            return candidate
+    return path  # loading reports it missing

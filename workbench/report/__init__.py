@@ -1,0 +1,1 @@
+"""Plots and reports: the only part of the workbench that knows about matplotlib and HTML."""
