@@ -22,11 +22,8 @@ swing's progress ``u``. With no step due, a capture-point regulator
 ``x_Z = x_d + k (xi - x_d)`` holds the COM over the centre of the feet (for ``k = 2`` it is
 the ``T -> infinity`` limit of (11) and Sugihara's best regulator with ``q1 = q2 = 1``).
 
-Which COM state enters the law is the ``feedback`` setting: ``measured`` (the paper's closed
-loop: the observed state every cycle), ``reference`` (the stage integrates its own COM-ZMP
-state and never looks at the measured one), ``blend`` (the reference is pulled towards the
-measured state by ``blend_gain`` each cycle). The reference is integrated exactly with the
-commanded ZMP and is what a whole-body IK should track.
+Which COM state enters the law is the ``feedback`` setting, see
+:mod:`controllers.com.reference`.
 """
 
 from __future__ import annotations
@@ -36,13 +33,11 @@ from dataclasses import dataclass
 
 from controllers.base import ComStage
 from controllers.geometry import clip_to_sole, in_sole, project, support_polygon
-from controllers.lipm import LipmStepper
+from controllers.com.reference import FEEDBACK_SCHEMES, ComReference
 from controllers.params import ParameterError, param
 from controllers.registry import COM_STAGES
 from controllers.types import Command, Foot, FootstepPlan, Observation, Phase, Pose2, wrap_angle
 from robots import RobotDescription
-
-FEEDBACK_SCHEMES = ("measured", "reference", "blend")
 
 
 @dataclass(frozen=True)
@@ -117,7 +112,6 @@ class ZmpStepping(ComStage):
     def __init__(self, params: ZmpSteppingParams, robot: RobotDescription, dt: float) -> None:
         super().__init__(params, robot, dt)
         self.zeta = robot.zeta
-        self._lipm = LipmStepper(self.zeta, dt)
         self._height = robot.swing_height if params.swing_height is None else params.swing_height
         self._sole = robot.sole
         self._sole_cx = 0.5 * (robot.sole.x_min + robot.sole.x_max)
@@ -125,7 +119,7 @@ class ZmpStepping(ComStage):
         self._reset_state()
 
     def _reset_state(self) -> None:
-        self._x = self._y = self._vx = self._vy = 0.0
+        self.reference = ComReference(self.params.feedback, self.zeta, self.dt, self.params.blend_gain)
         self._t_touchdown: float | None = None
         self._swing: Foot | None = None
         self._t_liftoff = 0.0
@@ -137,8 +131,7 @@ class ZmpStepping(ComStage):
 
     def reset(self, obs: Observation) -> None:
         self._reset_state()
-        self._x, self._y = obs.p_world_com[0], obs.p_world_com[1]
-        self._vx, self._vy = obs.v_world_com[0], obs.v_world_com[1]
+        self.reference.reset(obs)
 
     def stats(self) -> dict:
         return {
@@ -162,25 +155,13 @@ class ZmpStepping(ComStage):
         c, s = math.cos(pose.yaw), math.sin(pose.yaw)
         return pose.x + c * self._sole_cx - s * self._sole_cy, pose.y + s * self._sole_cx + c * self._sole_cy
 
-    def _update_reference(self, obs: Observation) -> None:
-        scheme = self.params.feedback
-        if scheme == "measured":
-            self._x, self._y = obs.p_world_com[0], obs.p_world_com[1]
-            self._vx, self._vy = obs.v_world_com[0], obs.v_world_com[1]
-        elif scheme == "blend":
-            k = self.params.blend_gain
-            self._x += k * (obs.p_world_com[0] - self._x)
-            self._y += k * (obs.p_world_com[1] - self._y)
-            self._vx += k * (obs.v_world_com[0] - self._vx)
-            self._vy += k * (obs.v_world_com[1] - self._vy)
-
     def step(self, obs: Observation, plan: FootstepPlan) -> Command:
-        self._update_reference(obs)
+        ref = self.reference
+        ref.update(obs)
         params = self.params
         t = obs.t
         zeta = self.zeta
-        xi_x = self._x + self._vx / zeta
-        xi_y = self._y + self._vy / zeta
+        xi_x, xi_y = ref.capture_point()
         left, right = obs.T_world_left, obs.T_world_right
         sole = self._sole
         T_world_left, T_world_right = left, right
@@ -237,13 +218,12 @@ class ZmpStepping(ComStage):
             if zmp[0] != zx or zmp[1] != zy:
                 self.saturated_cycles += 1
         self._target = target
-        # integrate the reference COM-ZMP state over the cycle
-        self._x, self._vx = self._lipm.step(self._x, self._vx, zmp[0])
-        self._y, self._vy = self._lipm.step(self._y, self._vy, zmp[1])
+        ref.integrate(zmp)
+        com_x, com_y = ref.com_target()
         command = Command(
             phase=phase,
-            p_world_com=(self._x, self._y, self.robot.com_height),
-            v_world_com=(self._vx, self._vy, 0.0),
+            p_world_com=(com_x, com_y, self.robot.com_height),
+            v_world_com=(ref.vx, ref.vy, 0.0),
             p_world_zmp=zmp,
             T_world_left=T_world_left,
             T_world_right=T_world_right,

@@ -1,6 +1,14 @@
 """Plants (simulators) behind one interface, registered by name."""
 
-from workbench.plants.base import PLANTS, Plant
-from workbench.plants import lipm as _lipm  # noqa: F401 - registers
+import importlib
 
-__all__ = ["PLANTS", "Plant"]
+from workbench.plants import lipm as _lipm  # noqa: F401 - registers
+from workbench.plants.base import PLANTS, FallStatus, Plant
+
+try:
+    importlib.import_module("workbench.plants.pybullet_plant")
+except ModuleNotFoundError as _exc:
+    if _exc.name != "workbench.plants.pybullet_plant":
+        PLANTS.add_unavailable("pybullet", f"missing dependency {_exc.name!r} (pip install pybullet placo)")
+
+__all__ = ["PLANTS", "FallStatus", "Plant"]
