@@ -63,7 +63,7 @@ class VirtualRailParams:
     )
     goal_tolerance_yaw: float = param(1.0, "deg", "yaw tolerance of arrival", gt=0.0)
     samples: int = param(48, "-", "rail samples tested at once in the search for the largest s", ge=2)
-    refine: int = param(10, "-", "bisection steps refining s after the sampled search", ge=0)
+    refine: int = param(8, "-", "bisection steps refining s after the sampled search", ge=0)
     stance_deadband: float = param(
         0.001, "m", "a foot on the ground re-anchors the rails after moving this far", ge=0.0
     )
@@ -91,11 +91,12 @@ class StepRegion:
         rows = np.array(halfplanes(self.polygon))
         self.A = rows[:, :2].copy()
         self.b = rows[:, 2].copy()
-        self._rows = halfplanes(self.polygon)
+        self.b_tol = self.b[:, None] + 1e-12
+        self.rows = halfplanes(self.polygon)
 
     def contains(self, x: float, y: float, tol: float = 1e-9) -> bool:
         """Whether a left-foot position (right-foot frame) lies in the polygon."""
-        return all(ax * x + ay * y <= b + tol for ax, ay, b in self._rows)
+        return all(ax * x + ay * y <= b + tol for ax, ay, b in self.rows)
 
     def local(self, support: Pose2, foot: Pose2, swing: Foot) -> tuple[float, float, float]:
         """Swing ``foot`` pose in the (mirrored) frame of ``support``: (x, y, yaw)."""
@@ -141,12 +142,16 @@ class VirtualRail(FootstepStage):
         self._anchor: list[Pose2 | None] = [None, None]
         self._cache_key: tuple | None = None
         self._cache_plan: FootstepPlan | None = None
+        self._goal: Pose2 | None = None  # goal of the last plan() call, for predict()
+        self._predictions: dict[tuple, FootstepPlan] = {}
         self.evaluations = 0  # cold evaluations (cache misses)
 
     def reset(self, obs: Observation) -> None:
         self._anchor = [obs.T_world_left, obs.T_world_right]
         self._cache_key = None
         self._cache_plan = None
+        self._goal = None
+        self._predictions = {}
         self.evaluations = 0
 
     def stats(self) -> dict:
@@ -172,28 +177,32 @@ class VirtualRail(FootstepStage):
         """Largest s in [0, 1] whose rail point of ``swing`` is allowable, None if none is."""
         side = swing.side
         dyaw = wrap_angle(goal.yaw - body0.yaw)
-        rel0 = side * wrap_angle(body0.yaw - support.yaw)
-        d = side * dyaw
+        rel0 = wrap_angle(body0.yaw - support.yaw)
         lo, hi = self.region.yaw_range
+        d = side * dyaw
+        r0 = side * rel0
         if abs(d) < 1e-12:
-            if not lo - 1e-12 <= rel0 <= hi + 1e-12:
+            if not lo - 1e-12 <= r0 <= hi + 1e-12:
                 return None
             s_a, s_b = 0.0, 1.0
         else:
-            s1, s2 = (lo - rel0) / d, (hi - rel0) / d
+            s1, s2 = (lo - r0) / d, (hi - r0) / d
             s_a, s_b = max(0.0, min(s1, s2)), min(1.0, max(s1, s2))
             if s_a > s_b:
                 return None
-        S = s_a + (s_b - s_a) * self._unit
-        yaw = body0.yaw + S * dyaw
+        # the rail in the support frame: q(s) = b + s g + R(phi(s)) (0, side w), mirrored in y
+        c, sn = math.cos(support.yaw), math.sin(support.yaw)
+        dx, dy = body0.x - support.x, body0.y - support.y
+        bx, by = c * dx + sn * dy, -sn * dx + c * dy
+        gx0, gy0 = goal.x - body0.x, goal.y - body0.y
+        gx, gy = c * gx0 + sn * gy0, -sn * gx0 + c * gy0
         off = side * self.w
-        ex = body0.x - support.x + S * (goal.x - body0.x) - off * np.sin(yaw)
-        ey = body0.y - support.y + S * (goal.y - body0.y) + off * np.cos(yaw)
-        c, s = math.cos(support.yaw), math.sin(support.yaw)
-        qx = c * ex + s * ey
-        qy = side * (c * ey - s * ex)
-        A, b = self.region.A, self.region.b
-        inside = np.all(np.outer(A[:, 0], qx) + np.outer(A[:, 1], qy) <= b[:, None] + 1e-12, axis=0)
+        S = s_a + (s_b - s_a) * self._unit
+        phi = rel0 + S * dyaw
+        qx = bx + S * gx - off * np.sin(phi)
+        qy = side * (by + S * gy + off * np.cos(phi))
+        region = self.region
+        inside = (region.A @ np.vstack((qx, qy)) <= region.b_tol).all(axis=0)
         idx = np.flatnonzero(inside)
         if idx.size == 0:
             return None
@@ -201,14 +210,18 @@ class VirtualRail(FootstepStage):
         if i == len(S) - 1:
             return float(S[i])
         s_in, s_out = float(S[i]), float(S[i + 1])
+        rows = region.rows
         for _ in range(self.params.refine):
             s_mid = 0.5 * (s_in + s_out)
-            p = self.rail_point(body0, goal, swing, s_mid)
-            x, y = support.inverse_apply(p.x, p.y)
-            if self.region.contains(x, side * y, 1e-12):
-                s_in = s_mid
+            p = rel0 + s_mid * dyaw
+            x = bx + s_mid * gx - off * math.sin(p)
+            y = side * (by + s_mid * gy + off * math.cos(p))
+            for ax, ay, b in rows:
+                if ax * x + ay * y > b + 1e-12:
+                    s_out = s_mid
+                    break
             else:
-                s_out = s_mid
+                s_in = s_mid
         return s_in
 
     # -- decision ------------------------------------------------------------------------
@@ -248,6 +261,7 @@ class VirtualRail(FootstepStage):
         time_to_touchdown: float | None,
     ) -> FootstepPlan:
         self._update_anchors(obs)
+        self._goal = goal
         left, right = self._anchor
         key = (goal, left, right, swing_latched)
         if key == self._cache_key:
@@ -255,6 +269,19 @@ class VirtualRail(FootstepStage):
         plan = self.decide(goal, left, right, swing_latched)
         self._cache_key, self._cache_plan = key, plan
         self.evaluations += 1
+        return plan
+
+    def predict(self, T_world_left: Pose2, T_world_right: Pose2) -> FootstepPlan | None:
+        """The decision from the stance (``T_world_left``, ``T_world_right``), cached."""
+        if self._goal is None:
+            return None
+        key = (self._goal, T_world_left, T_world_right)
+        plan = self._predictions.get(key)
+        if plan is None:
+            if len(self._predictions) > 64:
+                self._predictions.clear()
+            plan = self.decide(self._goal, T_world_left, T_world_right)
+            self._predictions[key] = plan
         return plan
 
     def decide(

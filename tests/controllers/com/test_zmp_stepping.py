@@ -1,0 +1,128 @@
+"""Tests of the ZMP-stepping COM stage: laws (11) and (16) and the step sequence."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from controllers.com.zmp_stepping import ZmpStepping, ZmpSteppingParams, min_acceleration_step, zmp_law
+from controllers.params import ParameterError
+from controllers.types import Foot, FootstepPlan, Pose2
+from workbench.plants.lipm import LipmParams, LipmPlant
+
+
+def test_zmp_law_matches_paper_form():
+    """The overflow-safe form equals eq. (11) as printed, where the latter does not overflow."""
+    zeta, T = 6.14, 0.5
+    xi, p, s = 0.03, -0.06, 0.07
+    x_cp, x_sp = xi - p, s - p
+    e = math.exp(zeta * T)
+    printed = p - 2.0 * e / (1.0 - e * e) * (e * x_cp - x_sp)
+    assert zmp_law(xi, p, s, zeta, T) == pytest.approx(printed, rel=1e-12)
+
+
+def test_zmp_law_does_not_overflow():
+    """For a very long remaining time the law tends to the capture-point regulator."""
+    assert zmp_law(0.1, 0.0, 0.2, 6.0, 1e4) == pytest.approx(0.2)
+
+
+def test_zmp_law_reaches_target_with_exact_solution():
+    """Applied continuously (fine steps) the law drives the capture point onto the target."""
+    zeta, T, dt = 6.0, 0.6, 1e-5
+    xi, p, s = 0.0, 0.05, 0.12
+    t = 0.0
+    while t < T - 1e-12:
+        z = zmp_law(xi, p, s, zeta, T - t)
+        xi += zeta * (xi - z) * dt
+        t += dt
+    assert xi == pytest.approx(s, abs=1e-4)
+
+
+def test_min_acceleration_step_lands_at_rest():
+    """Eq. (16) sampled at 1 ms reaches the target with zero velocity, whatever the start."""
+    for x0, v0, target in ((0.0, 0.0, 0.1), (0.02, 0.3, -0.05), (-0.1, -0.2, 0.0)):
+        x, v, remaining, dt = x0, v0, 0.5, 0.001
+        while remaining > 1e-12:
+            x, v = min_acceleration_step(x, v, target, remaining, dt)
+            remaining -= dt
+        assert x == pytest.approx(target, abs=1e-9)
+        assert v == pytest.approx(0.0, abs=1e-9)
+
+
+def test_min_acceleration_initial_acceleration_is_eq16():
+    """The cubic's initial acceleration is 6/T ((x_d - x)/T - 2 v / 3)."""
+    x, v, target, T, h = 0.01, 0.2, 0.08, 0.4, 1e-6
+    _, v1 = min_acceleration_step(x, v, target, T, h)
+    assert (v1 - v) / h == pytest.approx(6.0 / T * ((target - x) / T - 2.0 * v / 3.0), rel=1e-4)
+
+
+def _one_step(mighty, target: Pose2, swing: Foot):
+    """Run a single step of ZmpStepping on the lipm plant; returns states at touchdown."""
+    dt = 0.001
+    w = mighty.rail_half_width
+    plant = LipmPlant(LipmParams(), mighty, dt)
+    obs = plant.reset(Pose2(0.0, w, 0.0), Pose2(0.0, -w, 0.0))
+    stage = ZmpStepping(ZmpSteppingParams(), mighty, dt)
+    stage.reset(obs)
+    plan = FootstepPlan(swing, target, 1.0)
+    for _ in range(2000):
+        command = stage.step(obs, plan)
+        obs = plant.step(command, None)
+        if command.touchdown:
+            return stage, plant, obs, command
+    raise AssertionError("no touchdown")
+
+
+def test_capture_point_lands_on_target_without_saturation(mighty):
+    """Eq. (11) in closed loop on lipm puts the capture point on the target within 1 mm."""
+    w = mighty.rail_half_width
+    target = Pose2(0.05, w, 0.0)
+    stage, plant, obs, command = _one_step(mighty, target, Foot.LEFT)
+    assert stage.saturated_cycles == 0
+    cx, cy = stage.sole_centre(target)
+    zeta = mighty.zeta
+    xi = (obs.p_world_com[0] + obs.v_world_com[0] / zeta, obs.p_world_com[1] + obs.v_world_com[1] / zeta)
+    assert math.hypot(xi[0] - cx, xi[1] - cy) < 1e-3
+    assert obs.T_world_left == pytest.approx(target, abs=1e-9)
+
+
+def test_step_takes_the_step_time(mighty):
+    """Touchdown happens T = step_time after the step starts when lift-off is early enough."""
+    _, plant, obs, _ = _one_step(mighty, Pose2(0.05, mighty.rail_half_width, 0.0), Foot.LEFT)
+    assert obs.t == pytest.approx(0.8, abs=1.5e-3)
+
+
+def test_swing_foot_lifts_and_lands(mighty):
+    """The swing foot rises to the swing height and lands at height 0 on its target."""
+    dt = 0.001
+    w = mighty.rail_half_width
+    plant = LipmPlant(LipmParams(), mighty, dt)
+    obs = plant.reset(Pose2(0.0, w, 0.0), Pose2(0.0, -w, 0.0))
+    stage = ZmpStepping(ZmpSteppingParams(), mighty, dt)
+    stage.reset(obs)
+    target = Pose2(0.06, -w - 0.02, math.radians(-10.0))
+    plan = FootstepPlan(Foot.RIGHT, target, 1.0)
+    heights = []
+    while True:
+        command = stage.step(obs, plan)
+        obs = plant.step(command, None)
+        heights.append(obs.z_right)
+        if command.touchdown:
+            break
+    assert max(heights) == pytest.approx(mighty.swing_height, rel=0.01)
+    assert obs.z_right == 0.0 and obs.contact_right
+    assert obs.T_world_right == pytest.approx(target, abs=1e-9)
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [{"step_time": -0.8}, {"step_time": 0.0}, {"min_swing_time": 0.9}, {"standing_gain": 0.5}],
+)
+def test_bad_parameters_are_rejected(kwargs):
+    """Non-positive or inconsistent times and gains raise a ParameterError naming them."""
+    from controllers.params import build_params
+
+    with pytest.raises(ParameterError) as info:
+        build_params(ZmpSteppingParams, kwargs, "locomotion")
+    assert next(iter(kwargs)) in str(info.value)

@@ -1,0 +1,160 @@
+"""Tests of the virtual-rail footstep stage (the paper's discrete controller)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from controllers.footstep.virtual_rail import VirtualRail, VirtualRailParams
+from controllers.geometry import polygons_overlap, sole_polygon
+from controllers.params import ParameterError, build_params
+from controllers.types import Foot, Pose2, wrap_angle
+from tests.conftest import goals_toml, run_lipm
+
+
+@pytest.fixture()
+def rail(mighty):
+    """A virtual-rail stage with the robot's defaults."""
+    return VirtualRail(VirtualRailParams(), mighty, 0.001)
+
+
+def stance(mighty, x=0.0, y=0.0, yaw=0.0):
+    """Canonical stance of the body at (x, y, yaw)."""
+    body = Pose2(x, y, yaw)
+    w = mighty.rail_half_width
+    return body.compose(0.0, w), body.compose(0.0, -w)
+
+
+def test_stands_at_goal(rail, mighty):
+    """Both feet at their rail ends: no step is planned."""
+    left, right = stance(mighty, 0.3, -0.1, 0.5)
+    plan = rail.decide(Pose2(0.3, -0.1, 0.5), left, right)
+    assert plan.standing and plan.swing is None
+
+
+def test_short_goal_reached_in_one_step(rail, mighty):
+    """A goal within the region puts the first target at the rail end (s = 1)."""
+    left, right = stance(mighty)
+    plan = rail.decide(Pose2(0.04, 0.0, 0.0), left, right)
+    assert plan.s == pytest.approx(1.0)
+    end = rail.rail_end(Pose2(0.04, 0.0, 0.0), plan.swing)
+    assert plan.T_world_target == pytest.approx(end)
+
+
+def test_far_goal_target_is_largest_feasible_s(rail, mighty):
+    """For a far goal the target is the largest s in the region: a little further is not."""
+    left, right = stance(mighty)
+    goal = Pose2(1.0, 0.3, 0.4)
+    plan = rail.decide(goal, left, right)
+    assert 0.0 < plan.s < 1.0
+    body0 = Pose2(0.0, 0.0, 0.0)
+    support = right if plan.swing is Foot.LEFT else left
+    beyond = rail.rail_point(body0, goal, plan.swing, plan.s + 2e-3)
+    assert rail.region.admits(support, plan.T_world_target, plan.swing)
+    assert not rail.region.admits(support, beyond, plan.swing)
+
+
+def test_yaw_difference_is_wrapped(rail, mighty):
+    """Facing 179 deg with a goal at -179 deg is a 2 deg turn, not a 358 deg one."""
+    left, right = stance(mighty, yaw=math.radians(179.0))
+    goal = Pose2(0.0, 0.0, math.radians(-179.0))
+    plan = rail.decide(goal, left, right)
+    assert plan.s == pytest.approx(1.0)
+    assert abs(wrap_angle(plan.T_world_target.yaw - goal.yaw)) < 1e-9
+
+
+def test_goal_change_is_seen_in_the_same_cycle(rail, mighty):
+    """plan() recomputes as soon as the goal changes (the cache never delays a decision)."""
+    from controllers.types import Observation
+
+    left, right = stance(mighty)
+    obs = Observation(0.0, (0.0, 0.0, 0.26), (0.0, 0.0, 0.0), left, right, 0.0, 0.0, True, True)
+    rail.reset(obs)
+    first = rail.plan(obs, Pose2(0.5, 0.0, 0.0), None, None)
+    again = rail.plan(obs, Pose2(0.5, 0.0, 0.0), None, None)
+    changed = rail.plan(obs, Pose2(-0.5, 0.0, 0.0), None, None)
+    assert again is first
+    assert changed.T_world_target.x < 0.0 < first.T_world_target.x
+
+
+def test_latched_swing_foot_keeps_swinging(rail, mighty):
+    """With the right foot latched, the plan is for the right foot even if the left is better."""
+    left, right = stance(mighty)
+    plan = rail.decide(Pose2(0.0, 0.4, 0.0), left, right, swing_latched=Foot.RIGHT)
+    assert plan.swing is Foot.RIGHT
+    assert rail.region.admits(left, plan.T_world_target, Foot.RIGHT)
+
+
+def test_same_foot_steps_twice_when_better():
+    """Walking forward, a goal change to the right side makes the right foot step twice."""
+    _, _, summary = run_lipm("scenario.duration=12", goals_toml((0, 0.3, 0, 0), (0.9, 0.0, -0.2, 0)))
+    feet = "".join(step["foot"][0] for step in summary["footsteps"])
+    assert "rr" in feet
+    assert summary["goal_reached"] and not summary["fell"]
+
+
+def test_region_must_contain_canonical_stance(mighty):
+    """A region that excludes the stance (0, 2w) is refused with a clear error."""
+    params = build_params(
+        VirtualRailParams, {"region": [[-0.05, 0.13], [0.09, 0.13], [0.09, 0.18], [-0.05, 0.18]]}, "locomotion"
+    )
+    with pytest.raises(ParameterError, match="canonical stance"):
+        VirtualRail(params, mighty, 0.001)
+
+
+def test_region_must_be_convex_ccw(mighty):
+    """A clockwise polygon is refused with a clear error."""
+    params = build_params(
+        VirtualRailParams, {"region": [[-0.05, 0.18], [0.09, 0.18], [0.09, 0.10], [-0.05, 0.10]]}, "locomotion"
+    )
+    with pytest.raises(ParameterError, match="counter-clockwise"):
+        VirtualRail(params, mighty, 0.001)
+
+
+coordinate = st.floats(-1.0, 1.0, allow_nan=False)
+angle = st.floats(-math.pi, math.pi, allow_nan=False)
+
+
+@st.composite
+def stances(draw):
+    """A right foot anywhere and a left foot somewhere in its allowable region."""
+    from robots import get_robot
+
+    robot = get_robot("mighty")
+    right = Pose2(draw(coordinate), draw(coordinate), draw(angle))
+    xs = [v[0] for v in robot.step_region]
+    ys = [v[1] for v in robot.step_region]
+    while True:
+        lx = draw(st.floats(min(xs), max(xs)))
+        ly = draw(st.floats(min(ys), max(ys)))
+        from controllers.geometry import contains
+
+        if contains(robot.step_region, lx, ly):
+            break
+    lyaw = draw(st.floats(*robot.step_yaw_range))
+    left = right.compose(lx, ly, lyaw)
+    return left, right
+
+
+@settings(max_examples=300, deadline=None)
+@given(stances(), coordinate, coordinate, angle, st.sampled_from([None, Foot.LEFT, Foot.RIGHT]))
+def test_footstep_always_allowable_and_feet_apart(feet, gx, gy, gyaw, latched):
+    """Property: the target is in the support foot's region and the soles never overlap."""
+    from robots import get_robot
+
+    robot = get_robot("mighty")
+    rail = VirtualRail(VirtualRailParams(), robot, 0.001)
+    left, right = feet
+    goal = Pose2(left.x + gx, left.y + gy, gyaw)
+    plan = rail.decide(goal, left, right, latched)
+    if plan.swing is None:
+        assert latched is None
+        return
+    if latched is not None:
+        assert plan.swing is latched
+    support = right if plan.swing is Foot.LEFT else left
+    assert rail.region.admits(support, plan.T_world_target, plan.swing)
+    assert not polygons_overlap(sole_polygon(support, robot.sole), sole_polygon(plan.T_world_target, robot.sole))

@@ -1,0 +1,64 @@
+"""Tests of the command line: outputs written, summaries, clear errors, exit codes."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from workbench.cli import main
+
+
+def test_run_writes_summary_trace_and_plots(tmp_path, capsys):
+    """`workbench run` writes summary.json, trace.csv and the x-y plot, and prints a summary."""
+    out = tmp_path / "run"
+    code = main(["run", "paper_b", "--set", "plant.kind=lipm", "--out", str(out)])
+    assert code == 0
+    summary = json.loads((out / "summary.json").read_text())
+    for key in (
+        "locomotion", "plant", "robot", "scenario", "fell", "fall_time_s", "fall_reason", "goal_error_m",
+        "goal_error_deg", "steps", "footsteps", "timing_us", "sim_time_s", "wall_time_s", "real_time_factor",
+    ):  # fmt: skip
+        assert key in summary
+    assert summary["scenario"] == "paper_b" and summary["plant"] == "lipm"
+    for stage in ("footstep", "com", "locomotion", "plant", "cycle"):
+        assert set(summary["timing_us"][stage]) == {"median", "p99", "max"}
+    assert set(summary["footsteps"][0]) == {"t_s", "foot", "x_m", "y_m", "yaw_deg"}
+    header = (out / "trace.csv").read_text().splitlines()[0].split(",")
+    for column in ("t", "com_x", "com_vx", "cp_x", "zmp_des_x", "zmp_x", "left_yaw", "right_x", "phase"):
+        assert column in header
+    assert (out / "xy.png").stat().st_size > 10_000
+    printed = capsys.readouterr().out
+    assert "paper_b" in printed and "goal error" in printed
+
+
+def test_bad_setting_exits_2_with_one_line(capsys):
+    """An unknown stack exits with code 2 and one line naming the valid stacks."""
+    code = main(["run", "paper_a", "--set", "locomotion.kind=herdt", "--no-plots"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert len(err.splitlines()) == 1
+    assert "herdt" in err and "rail-zmp" in err
+
+
+def test_list_names_stages_robots_and_scenarios(capsys):
+    """`workbench list` shows the registered stages, robots and scenario files."""
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    for name in ("rail-zmp", "virtual-rail", "zmp-stepping", "lipm", "mighty", "paper_a", "paper_c"):
+        assert name in out
+
+
+@pytest.mark.parametrize("args", [["run", "paper_a", "--set", "plant.kind=lipm", "--no-plots", "--json"]])
+def test_console_script_output_is_clean(tmp_path, args):
+    """The installed console script prints only its own output (no C++ library noise)."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "workbench.cli", *args, "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert proc.stderr == ""
+    json.loads(proc.stdout)

@@ -1,0 +1,81 @@
+"""Tests of whole runs on the lipm plant: the paper's scenarios, goal spreads, determinism."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from tests.conftest import goals_toml, run_lipm
+from workbench.paths import resolve_config
+
+
+@pytest.mark.parametrize("name", ["paper_a", "paper_b"])
+def test_paper_scenarios_reach_their_goal(name):
+    """Experiments A and B: no fall, final body within 2 cm and 3 deg of the last goal."""
+    _, _, summary = run_lipm(path=resolve_config(name))
+    assert not summary["fell"]
+    assert summary["goal_error_m"] <= 0.02
+    assert summary["goal_error_deg"] <= 3.0
+
+
+def test_paper_c_outcome_is_reported():
+    """Experiment C runs to the end and reports its outcome and footsteps."""
+    _, result, summary = run_lipm(path=resolve_config("paper_c"))
+    assert summary["fell"] in (True, False)
+    assert summary["steps"] == len(summary["footsteps"]) > 3
+
+
+def test_paper_b_turns_during_the_third_step():
+    """In B the goal changes during the 3rd step, whose target turns towards the new heading."""
+    _, _, summary = run_lipm(path=resolve_config("paper_b"))
+    third = summary["footsteps"][2]
+    assert third["t_s"] > 2.0
+    assert third["yaw_deg"] < -1.0
+
+
+def test_stands_still_once_the_goal_is_reached():
+    """After reaching the goal the robot stops stepping (no stepping in place forever)."""
+    _, _, summary = run_lipm("scenario.duration=12", goals_toml((0, 0.2, 0.0, 0.0)))
+    assert summary["goal_reached"]
+    assert summary["footsteps"][-1]["t_s"] < 6.0
+    assert summary["steps"] <= 6
+
+
+def test_two_runs_give_identical_traces():
+    """Determinism: the same configuration gives the same trace, bit for bit."""
+    _, first, _ = run_lipm(path=resolve_config("paper_a"))
+    _, second, _ = run_lipm(path=resolve_config("paper_a"))
+    np.testing.assert_array_equal(first.trace, second.trace)
+
+
+SPREAD = [
+    (r * math.cos(math.radians(a)), r * math.sin(math.radians(a)), yaw)
+    for r, a, yaw in [
+        (1.0, 0, 0), (1.0, 180, 0), (1.0, 90, 0), (1.0, -90, 0), (0.7, 45, 135), (0.7, -135, -90),
+        (1.0, 150, 180), (0.5, -60, 90), (0.0, 0, 180), (0.0, 0, -90), (0.3, 90, -180), (1.0, -30, -45),
+    ]
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("goal", SPREAD)
+def test_goal_given_standing_is_reached(goal):
+    """Any goal within 1 m, any heading, given while standing: reached without a fall."""
+    x, y, yaw = goal
+    _, _, summary = run_lipm("scenario.duration=25", goals_toml((0, x, y, yaw)))
+    assert not summary["fell"] and summary["goal_reached"], summary["goal_error_m"]
+
+
+@pytest.mark.parametrize("goal", SPREAD[::2])
+@pytest.mark.parametrize("change_time", [1.2, 2.0])
+def test_goal_given_during_a_step_is_reached(goal, change_time):
+    """A goal given mid-step with 0.4 s or more before touchdown is reached without a fall."""
+    x, y, yaw = goal
+    _, result, summary = run_lipm("scenario.duration=25", goals_toml((0, 0.3, 0, 0), (change_time, x, y, yaw)))
+    from workbench.metrics import COL
+
+    row = result.trace[int(round(change_time / 0.001))]
+    assert row[COL["time_to_touchdown"]] >= 0.4 - 1e-9
+    assert not summary["fell"] and summary["goal_reached"]
+
