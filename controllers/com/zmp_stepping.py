@@ -7,8 +7,10 @@ written here in the form that cannot overflow for large ``zeta T``::
 
     x_Z = P + 2 (xi - P - e (S - P)) / (1 - e^2),   e = exp(-zeta max(T, T_min))
 
-``T_min`` (``min_remaining_time``) floors the remaining time, since the gain grows as
-``1 / sinh(zeta T)``. The ZMP is then saturated into the support polygon: the hull of both
+``T_min`` (``min_remaining_time``, at least one control cycle) floors the remaining time,
+since the gain grows as ``1 / sinh(zeta T)``. A floor longer than the cycle makes the law
+aim at a touchdown later than the real one in the last cycles, which saturates the ZMP and
+leaves the capture point short (on lipm: 1.8 mm with a 10 ms floor, 0.00002 mm with 1 ms). The ZMP is then saturated into the support polygon: the hull of both
 soles in double support, the support sole in single support.
 
 A step runs as follows. When the footstep stage asks for a step, its touchdown time is set
@@ -46,7 +48,7 @@ class ZmpSteppingParams:
 
     step_time: float = param(0.8, "s", "stepping time T from the start of a step to touchdown", gt=0.0)
     min_remaining_time: float = param(
-        0.01, "s", "floor on the remaining time T in the ZMP law (11)", gt=0.0
+        0.001, "s", "floor on the remaining time T in the ZMP law (11) (at least one cycle)", gt=0.0
     )
     min_swing_time: float = param(
         0.3, "s", "touchdown is postponed while the foot is down so a swing lasts this long", gt=0.0
@@ -114,6 +116,7 @@ class ZmpStepping(ComStage):
         self.zeta = robot.zeta
         self._height = robot.swing_height if params.swing_height is None else params.swing_height
         self._sole = robot.sole
+        self._floor = max(params.min_remaining_time, dt)
         self._sole_cx = 0.5 * (robot.sole.x_min + robot.sole.x_max)
         self._sole_cy = 0.5 * (robot.sole.y_min + robot.sole.y_max)
         self._reset_state()
@@ -191,7 +194,7 @@ class ZmpStepping(ComStage):
             if self._t_touchdown is None:
                 self._t_touchdown = t + params.step_time
             if swing is None:
-                remaining = max(self._t_touchdown - t, params.min_remaining_time)
+                remaining = max(self._t_touchdown - t, self._floor)
                 zx = zmp_law(xi_x, px, sx, zeta, remaining)
                 zy = zmp_law(xi_y, py, sy, zeta, remaining)
                 if in_sole(T_world_support, sole, zx, zy, params.liftoff_margin):
@@ -205,7 +208,7 @@ class ZmpStepping(ComStage):
             else:
                 time_left = self._t_touchdown - t
                 self._time_left = time_left
-                remaining = max(time_left, params.min_remaining_time)
+                remaining = max(time_left, self._floor)
                 zx = zmp_law(xi_x, px, sx, zeta, remaining)
                 zy = zmp_law(xi_y, py, sy, zeta, remaining)
                 zmp = clip_to_sole(T_world_support, sole, zx, zy)
