@@ -8,7 +8,7 @@ registered in ``LOCOMOTION_STAGES`` directly. Either kind is selected by one nam
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from controllers.base import ComposedLocomotion, LocomotionStage
@@ -25,18 +25,29 @@ class StackPreset:
     footstep: str
     com: str
     summary: str
+    settings: Mapping[str, Any] = field(default_factory=dict)  # defaults the preset sets
 
 
 STACKS: Registry[StackPreset] = Registry("stack")
 
 
-def register_stack(name: str, footstep: str, com: str, summary: str) -> None:
-    """Register a stack preset under ``name``."""
-    STACKS.add(name, StackPreset(name, footstep, com, summary))
+def register_stack(
+    name: str, footstep: str, com: str, summary: str, settings: Mapping[str, Any] | None = None
+) -> None:
+    """Register a stack preset under ``name``; ``settings`` are defaults the user may override."""
+    STACKS.add(name, StackPreset(name, footstep, com, summary, dict(settings or {})))
 
 
 register_stack(
     "rail-zmp", "virtual-rail", "zmp-stepping", "the paper's controller: virtual rails + ZMP law (11)"
+)
+
+register_stack(
+    "rail-zmp-adaptive",
+    "virtual-rail",
+    "zmp-stepping",
+    "rail-zmp with the time-aware allowable region (the paper's proposed extension)",
+    {"time_aware": True},
 )
 
 # keys of [locomotion] that swap the halves of a composed stack
@@ -82,6 +93,8 @@ def split_settings(kind: str, settings: Mapping[str, Any], section: str = "locom
     In a composed stack a key goes to every stage that declares it; ``footstep`` and
     ``com`` name the stages. A key no stage declares is an error listing the valid keys.
     """
+    if kind in STACKS:
+        settings = {**STACKS.get(kind).settings, **settings}
     classes = locomotion_params(kind, settings)
     fields = {role: param_fields(cls) for role, cls in classes.items()}
     stage_keys = STAGE_KEYS if kind in STACKS else ()

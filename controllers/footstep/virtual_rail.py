@@ -23,6 +23,27 @@ Choices made here (not in the paper):
   polygon at once (numpy), then bisection refines between the last feasible sample and the
   next one. The result is cached on its inputs (goal, stance, latched foot), so a cycle in
   which nothing changed costs a dictionary look-up; any change recomputes in that cycle.
+
+Time-aware region (``time_aware = true``; the paper's proposal for future work, off by
+default so that the paper's controller stays reproducible). With ``T`` left before
+touchdown and the ZMP ``z(tau)`` anywhere in the support sole ``Z``, the COM-ZMP model gives
+the capture point at touchdown::
+
+    xi(T) = a xi(0) - (a - 1) z_bar,   a = exp(zeta T),
+    z_bar = int_0^T w(tau) z(tau) dtau,  w = zeta e^{zeta (T - tau)} / (a - 1) >= 0, int w = 1
+
+so ``z_bar`` is a weighted mean of ZMPs in the convex sole, i.e. any point of ``Z``: the
+capture point can reach exactly the set ``a xi(0) - (a - 1) Z``, a point-reflected copy of
+the sole scaled by ``a - 1``. In the support foot's frame, where the sole is the rectangle
+``[x_min, x_max] x [y_min, y_max]`` (shrunk by ``reach_margin``), that is per axis the interval
+``[a xi - (a - 1) z_max, a xi - (a - 1) z_min]``. The ZMP law aims the capture point at the
+target's sole centre, so a target is kept only if its sole centre lies in that box. The
+cached decision is checked against the box every cycle of a step (a few scalar operations);
+only when its target is out of reach is the largest ``s`` searched again on the rail with the
+box as an extra constraint. If no rail point is both allowable and reachable, the target is
+the point of the box nearest to the unconstrained target (projected back into the region).
+As ``T`` shrinks the box shrinks around the point the capture point is heading to, so a late
+goal change moves the target only as far as the ZMP can still carry the COM.
 """
 
 from __future__ import annotations
@@ -68,6 +89,12 @@ class VirtualRailParams:
         0.001, "m", "a foot on the ground re-anchors the rails after moving this far", ge=0.0
     )
     stance_deadband_yaw: float = param(0.5, "deg", "yaw dead band of re-anchoring", ge=0.0)
+    time_aware: bool = param(
+        False, "-", "shrink the region to the targets the capture point can still reach by touchdown"
+    )
+    reach_margin: float = param(
+        0.005, "m", "time-aware region: the ZMP is assumed this far inside the support sole", ge=0.0
+    )
 
 
 class StepRegion:
@@ -136,6 +163,14 @@ class VirtualRail(FootstepStage):
                 f"(0, 2w) = (0, {2.0 * self.w:g}) m with yaw 0"
             )
         self._unit = np.linspace(0.0, 1.0, params.samples)
+        sole = robot.sole
+        self._centre = (0.5 * (sole.x_min + sole.x_max), 0.5 * (sole.y_min + sole.y_max))
+        m = params.reach_margin
+        if not (sole.x_min + m < sole.x_max - m and sole.y_min + m < sole.y_max - m):
+            raise ParameterError(f"reach_margin = {m} m: leaves nothing of the {sole.length} x {sole.width} m sole")
+        self._zmp_box = (sole.x_min + m, sole.x_max - m, sole.y_min + m, sole.y_max - m)
+        self._zeta = robot.zeta
+        self.constrained = 0  # cycles whose target the time-aware region moved
         self._tol = params.goal_tolerance
         self._tol_yaw = math.radians(params.goal_tolerance_yaw)
         self._deadband_yaw = math.radians(params.stance_deadband_yaw)
@@ -153,9 +188,13 @@ class VirtualRail(FootstepStage):
         self._goal = None
         self._predictions = {}
         self.evaluations = 0
+        self.constrained = 0
 
     def stats(self) -> dict:
-        return {"footstep_evaluations": self.evaluations}
+        stats = {"footstep_evaluations": self.evaluations}
+        if self.params.time_aware:
+            stats["footstep_time_aware_corrections"] = self.constrained
+        return stats
 
     # -- rails --------------------------------------------------------------------------
 
@@ -173,8 +212,20 @@ class VirtualRail(FootstepStage):
             yaw,
         )
 
-    def largest_s(self, body0: Pose2, goal: Pose2, support: Pose2, swing: Foot) -> float | None:
-        """Largest s in [0, 1] whose rail point of ``swing`` is allowable, None if none is."""
+    def largest_s(
+        self,
+        body0: Pose2,
+        goal: Pose2,
+        support: Pose2,
+        swing: Foot,
+        box: tuple[float, float, float, float] | None = None,
+    ) -> float | None:
+        """Largest s in [0, 1] whose rail point of ``swing`` is allowable, None if none is.
+
+        Args:
+            box: optional (x_min, x_max, y_min, y_max) bounds on the target's sole centre in
+                the (mirrored) support frame: the time-aware reachable set.
+        """
         side = swing.side
         dyaw = wrap_angle(goal.yaw - body0.yaw)
         rel0 = wrap_angle(body0.yaw - support.yaw)
@@ -203,6 +254,11 @@ class VirtualRail(FootstepStage):
         qy = side * (by + S * gy + off * np.cos(phi))
         region = self.region
         inside = (region.A @ np.vstack((qx, qy)) <= region.b_tol).all(axis=0)
+        if box is not None:
+            ccx, ccy = self._centre
+            cx = qx + ccx * np.cos(phi) - ccy * np.sin(phi)
+            cy = qy + side * (ccx * np.sin(phi) + ccy * np.cos(phi))
+            inside &= (cx >= box[0]) & (cx <= box[1]) & (cy >= box[2]) & (cy <= box[3])
         idx = np.flatnonzero(inside)
         if idx.size == 0:
             return None
@@ -216,12 +272,16 @@ class VirtualRail(FootstepStage):
             p = rel0 + s_mid * dyaw
             x = bx + s_mid * gx - off * math.sin(p)
             y = side * (by + s_mid * gy + off * math.cos(p))
-            for ax, ay, b in rows:
-                if ax * x + ay * y > b + 1e-12:
-                    s_out = s_mid
-                    break
-            else:
+            ok = all(ax * x + ay * y <= b + 1e-12 for ax, ay, b in rows)
+            if ok and box is not None:
+                ccx, ccy = self._centre
+                cx = x + ccx * math.cos(p) - ccy * math.sin(p)
+                cy = y + side * (ccx * math.sin(p) + ccy * math.cos(p))
+                ok = box[0] <= cx <= box[1] and box[2] <= cy <= box[3]
+            if ok:
                 s_in = s_mid
+            else:
+                s_out = s_mid
         return s_in
 
     # -- decision ------------------------------------------------------------------------
@@ -239,6 +299,22 @@ class VirtualRail(FootstepStage):
         lo, hi = self.region.yaw_range
         rel = min(max(side * wrap_angle(p.yaw - support.yaw), lo), hi)
         return support.compose(qx, side * qy, side * rel)
+
+    def _nearest_reachable(self, body0: Pose2, goal: Pose2, support: Pose2, swing: Foot, box: tuple) -> Pose2:
+        """The box point nearest the unconstrained target, projected back into the region."""
+        s = self.largest_s(body0, goal, support, swing)
+        target = self.rail_point(body0, goal, swing, s) if s is not None else self._fallback(body0, goal, support, swing)
+        side = swing.side
+        rel = wrap_angle(target.yaw - support.yaw)
+        c, sn = math.cos(rel), math.sin(rel)
+        ccx, ccy = self._centre
+        cx, cy = support.inverse_apply(*target.compose(ccx, ccy)[:2])
+        cx = min(max(cx, box[0]), box[1])
+        cy = side * min(max(side * cy, box[2]), box[3])
+        # back from the sole centre to the foot frame, then into the region
+        fx, fy = cx - (c * ccx - sn * ccy), cy - (sn * ccx + c * ccy)
+        qx, qy = project(self.region.polygon, fx, side * fy)
+        return support.compose(qx, side * qy, rel)
 
     def _update_anchors(self, obs: Observation) -> None:
         for foot in (Foot.LEFT, Foot.RIGHT):
@@ -265,11 +341,42 @@ class VirtualRail(FootstepStage):
         left, right = self._anchor
         key = (goal, left, right, swing_latched)
         if key == self._cache_key:
-            return self._cache_plan
-        plan = self.decide(goal, left, right, swing_latched)
-        self._cache_key, self._cache_plan = key, plan
-        self.evaluations += 1
+            plan = self._cache_plan
+        else:
+            plan = self.decide(goal, left, right, swing_latched)
+            self._cache_key, self._cache_plan = key, plan
+            self.evaluations += 1
+        if self.params.time_aware and time_to_touchdown is not None and plan.swing is not None:
+            zeta = self._zeta
+            xi = (obs.p_world_com[0] + obs.v_world_com[0] / zeta, obs.p_world_com[1] + obs.v_world_com[1] / zeta)
+            stance = (left, right)
+            box = self.reachable_box(stance[plan.swing.other], plan.swing, xi, time_to_touchdown)
+            if not self.centre_in_box(stance[plan.swing.other], plan.T_world_target, plan.swing, box):
+                self.constrained += 1
+                plan = self.decide(goal, left, right, plan.swing, capture=(xi, time_to_touchdown))
         return plan
+
+    # -- time-aware region ------------------------------------------------------------------
+
+    def reachable_box(
+        self, support: Pose2, swing: Foot, xi: tuple[float, float], remaining: float
+    ) -> tuple[float, float, float, float]:
+        """Sole-centre positions (mirrored support frame) the capture point reaches at touchdown."""
+        a = math.exp(self._zeta * max(remaining, 0.0))
+        lx, ly = support.inverse_apply(*xi)
+        x_lo, x_hi, y_lo, y_hi = self._zmp_box
+        bx = (a * lx - (a - 1.0) * x_hi, a * lx - (a - 1.0) * x_lo)
+        by = (a * ly - (a - 1.0) * y_hi, a * ly - (a - 1.0) * y_lo)
+        if swing.side < 0.0:
+            by = (-by[1], -by[0])
+        return bx[0], bx[1], by[0], by[1]
+
+    def centre_in_box(self, support: Pose2, target: Pose2, swing: Foot, box: tuple) -> bool:
+        """Whether ``target``'s sole centre lies in ``box`` (mirrored support frame)."""
+        cx, cy = target.compose(*self._centre)[:2]
+        x, y = support.inverse_apply(cx, cy)
+        y *= swing.side
+        return box[0] <= x <= box[1] and box[2] <= y <= box[3]
 
     def predict(self, T_world_left: Pose2, T_world_right: Pose2) -> FootstepPlan | None:
         """The decision from the stance (``T_world_left``, ``T_world_right``), cached."""
@@ -285,9 +392,19 @@ class VirtualRail(FootstepStage):
         return plan
 
     def decide(
-        self, goal: Pose2, left: Pose2, right: Pose2, swing_latched: Foot | None = None
+        self,
+        goal: Pose2,
+        left: Pose2,
+        right: Pose2,
+        swing_latched: Foot | None = None,
+        capture: tuple[tuple[float, float], float] | None = None,
     ) -> FootstepPlan:
-        """The footstep decision from the stance (``left``, ``right``) towards ``goal``."""
+        """The footstep decision from the stance (``left``, ``right``) towards ``goal``.
+
+        Args:
+            capture: (capture point [m], time to touchdown [s]) to restrict the targets to
+                those reachable by touchdown (time-aware region); None: no restriction.
+        """
         stance = (left, right)
         body0 = mid_pose(left, right)
         ends = (self.rail_end(goal, Foot.LEFT), self.rail_end(goal, Foot.RIGHT))
@@ -298,9 +415,13 @@ class VirtualRail(FootstepStage):
         else:
             candidates = (swing_latched,)
         options = []
+        boxes = {}
         for foot in candidates:
             support = stance[foot.other]
-            s = self.largest_s(body0, goal, support, foot)
+            box = None
+            if capture is not None:
+                box = boxes[foot] = self.reachable_box(support, foot, capture[0], capture[1])
+            s = self.largest_s(body0, goal, support, foot, box)
             if s is None:
                 continue
             target = self.rail_point(body0, goal, foot, s)
@@ -308,6 +429,9 @@ class VirtualRail(FootstepStage):
                 continue  # stepping would not move this foot
             dist, dyaw = stance[foot].distance(ends[foot])
             options.append((s, dist + self.w * dyaw, foot, target))
+        if not options and capture is not None and swing_latched is not None:
+            foot = swing_latched
+            return FootstepPlan(foot, self._nearest_reachable(body0, goal, stance[foot.other], foot, boxes[foot]), 0.0)
         if not options:
             if swing_latched is not None:
                 foot = swing_latched

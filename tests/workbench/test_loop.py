@@ -79,3 +79,10 @@ def test_goal_given_during_a_step_is_reached(goal, change_time):
     assert row[COL["time_to_touchdown"]] >= 0.4 - 1e-9
     assert not summary["fell"] and summary["goal_reached"]
 
+
+
+def test_goal_change_just_before_touchdown_falls():
+    """The paper's limit: the B/C goal change 40 ms before the 3rd touchdown cannot be met."""
+    _, _, summary = run_lipm("scenario.duration=12", goals_toml((0, 0.25, 0, 0), (2.36, 0.25, -0.25, -90)))
+    assert summary["fell"]
+    assert summary["fall_time_s"] > 2.36

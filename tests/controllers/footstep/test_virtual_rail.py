@@ -158,3 +158,73 @@ def test_footstep_always_allowable_and_feet_apart(feet, gx, gy, gyaw, latched):
     support = right if plan.swing is Foot.LEFT else left
     assert rail.region.admits(support, plan.T_world_target, plan.swing)
     assert not polygons_overlap(sole_polygon(support, robot.sole), sole_polygon(plan.T_world_target, robot.sole))
+
+
+# ------------------------------------------------------------------ time-aware region
+
+
+def _late_retarget(mighty, new_target_of_box):
+    """Step the left foot; 0.15 s before touchdown retarget it; capture point error after."""
+    from controllers.com.zmp_stepping import ZmpStepping, ZmpSteppingParams
+    from controllers.types import FootstepPlan
+    from workbench.plants.lipm import LipmParams, LipmPlant
+
+    dt, w = 0.001, mighty.rail_half_width
+    plant = LipmPlant(LipmParams(), mighty, dt)
+    obs = plant.reset(Pose2(0.0, w, 0.0), Pose2(0.0, -w, 0.0))
+    com = ZmpStepping(ZmpSteppingParams(), mighty, dt)
+    com.reset(obs)
+    rail = VirtualRail(VirtualRailParams(time_aware=True, reach_margin=0.0), mighty, dt)
+    plan = FootstepPlan(Foot.LEFT, Pose2(0.08, w, 0.0), 1.0)
+    target = None
+    while True:
+        if target is None and com.time_to_touchdown is not None and com.time_to_touchdown <= 0.15:
+            zeta = mighty.zeta
+            xi = (obs.p_world_com[0] + obs.v_world_com[0] / zeta, obs.p_world_com[1] + obs.v_world_com[1] / zeta)
+            box = rail.reachable_box(obs.T_world_right, Foot.LEFT, xi, com.time_to_touchdown)
+            target = new_target_of_box(box, obs.T_world_right)
+            plan = FootstepPlan(Foot.LEFT, target, 1.0)
+        command = com.step(obs, plan)
+        obs = plant.step(command, None)
+        if command.touchdown:
+            break
+    cx, cy = com.sole_centre(target)
+    zeta = mighty.zeta
+    xi = (obs.p_world_com[0] + obs.v_world_com[0] / zeta, obs.p_world_com[1] + obs.v_world_com[1] / zeta)
+    return math.hypot(xi[0] - cx, xi[1] - cy)
+
+
+def _box_target(mighty, inset):
+    """A target whose sole centre sits at the box's far x edge, moved ``inset`` inwards."""
+    cx = 0.5 * (mighty.sole.x_min + mighty.sole.x_max)
+
+    def make(box, support):
+        x_centre = box[1] - inset
+        y_centre = 0.5 * (box[2] + box[3])
+        return support.compose(x_centre - cx, y_centre, 0.0)
+
+    return make
+
+
+def test_target_inside_reachable_set_is_reached(mighty):
+    """A late target inside the time-aware set is reached by the ZMP law within 1 mm."""
+    assert _late_retarget(mighty, _box_target(mighty, 0.003)) < 1e-3
+
+
+def test_target_outside_reachable_set_is_missed(mighty):
+    """A late target 1 cm beyond the time-aware set is missed by about that much."""
+    assert _late_retarget(mighty, _box_target(mighty, -0.01)) > 8e-3
+
+
+def test_adaptive_stack_survives_late_goal_change():
+    """rail-zmp-adaptive survives the goal change 40 ms before touchdown that fells rail-zmp."""
+    _, _, summary = run_lipm(
+        "scenario.duration=12", "locomotion.kind=rail-zmp-adaptive", goals_toml((0, 0.25, 0, 0), (2.36, 0.25, -0.25, -90))
+    )
+    assert not summary["fell"] and summary["goal_reached"]
+    assert summary["stats"]["footstep_time_aware_corrections"] > 0
+
+
+def test_time_aware_is_off_in_the_papers_stack(mighty):
+    """rail-zmp keeps the paper's region: the time-aware setting is off by default."""
+    assert VirtualRailParams().time_aware is False
