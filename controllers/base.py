@@ -67,9 +67,21 @@ class FootstepStage(Stage):
             time_to_touchdown: time left in the current step [s], None when none is due.
         """
 
+    def predict(self, T_world_left: Pose2, T_world_right: Pose2) -> FootstepPlan | None:
+        """What-if, without side effects: the plan from this stance (both feet down).
+
+        The goal is the one of the last :meth:`plan` call. A COM stage that previews
+        (preview control) asks this to look past the next touchdown. None: this stage
+        cannot say (the default).
+        """
+        return None
+
 
 class ComStage(Stage):
     """Continuous stage: the ZMP and COM reference and the swing-foot motion."""
+
+    # the footstep stage it is composed with (set by ComposedLocomotion), for predict()
+    lookahead: FootstepStage | None = None
 
     @abstractmethod
     def step(self, obs: Observation, plan: FootstepPlan) -> Command:
@@ -101,6 +113,7 @@ class ComposedLocomotion(LocomotionStage):
         super().__init__(None, footstep.robot, footstep.dt)
         self.footstep = footstep
         self.com = com
+        com.lookahead = footstep
         self.name = name
         self.sub_timings_ns = {"footstep": 0, "com": 0}
 

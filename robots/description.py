@@ -64,6 +64,12 @@ class RobotDescription:
     step_yaw_range: tuple[float, float]  # [rad] left-foot yaw relative to the right foot
     urdf: Path | None = None  # full model, when there is one
     description: str = ""
+    # the full model (when there is one): actuated joints in the order joint vectors use,
+    # and the knee-bent posture [rad] it starts from (the straight-leg pose is singular)
+    joint_names: tuple[str, ...] = ()
+    q_initial: tuple[float, ...] = ()
+    trunk_frame: str = "trunk"
+    foot_frames: tuple[str, str] = ("left_foot", "right_foot")  # on the soles, below the ankles
 
     def __post_init__(self) -> None:
         for name in ("mass", "com_height", "rail_half_width", "leg_reach"):
@@ -72,6 +78,11 @@ class RobotDescription:
                 raise RobotError(f"robot {self.name!r}: {name} = {value!r} must be positive")
         if not self.swing_height >= 0.0:
             raise RobotError(f"robot {self.name!r}: swing_height must be >= 0")
+        if len(self.q_initial) != len(self.joint_names):
+            raise RobotError(
+                f"robot {self.name!r}: q_initial has {len(self.q_initial)} values for "
+                f"{len(self.joint_names)} joints"
+            )
         lo, hi = self.step_yaw_range
         if not lo <= 0.0 <= hi:
             raise RobotError(f"robot {self.name!r}: step_yaw_range {self.step_yaw_range} must contain 0")

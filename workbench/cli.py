@@ -1,4 +1,4 @@
-"""The ``workbench`` command line: run, list (bench and report come with the suites)."""
+"""The ``workbench`` command line: run, list, bench (suites) and report."""
 
 from __future__ import annotations
 
@@ -32,6 +32,11 @@ def _print_summary(summary: dict, out: Path) -> None:
         f"  compute      locomotion {loco['median']:.1f} us median, {loco['p99']:.1f} us p99;"
         f" cycle {t['cycle']['median']:.1f} us median"
     )
+    if "control" in t:
+        print(
+            f"  control      {t['control']['median']:.1f} us median without the physics step"
+            f" ({t['physics']['median']:.1f} us), IK {t['ik']['median']:.1f} us"
+        )
     print(f"  speed        {summary['real_time_factor']}x real time ({summary['wall_time_s']:.2f} s wall)")
     print(f"  written to   {out}")
 
@@ -48,6 +53,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     result = simulate(config)
     summary = summarize(result, config)
     write_run(out, config, result, summary, plots=not args.no_plots)
+    if args.snapshots:
+        if result.keyframes:
+            from workbench.report.snapshots import render_strip
+
+            render_strip(
+                config.robot, result.keyframes, result.trace, list(config.scenario.goals), result.footsteps,
+                out / "snapshots.png",
+            )  # fmt: skip
+        else:
+            print(f"workbench: note: plant {config.plant.kind!r} records no poses; no snapshots", file=sys.stderr)
     if args.json:
         print(json.dumps({k: v for k, v in summary.items() if k != "footsteps"}, indent=2))
     else:
@@ -88,6 +103,88 @@ def cmd_list(args: argparse.Namespace) -> int:
     return 0
 
 
+def _print_tallies(rows: list[dict]) -> None:
+    from workbench.suites.tally import tally
+
+    print(f"  {'stack':14s} {'plant':10s} {'runs':>5s} {'success':>8s} {'fell':>5s} {'failed':>6s} {'wall/run':>9s}")
+    for t in tally(rows):
+        wall = f"{t.median_wall_s:.2f} s" if t.median_wall_s is not None else "-"
+        print(
+            f"  {t.stack:14s} {t.plant:10s} {t.runs:5d} {100 * t.success_rate:7.1f}% {t.fell:5d} {t.failed:6d} {wall:>9s}"
+        )
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from workbench.suites.executors import open_backend
+    from workbench.suites.results import read_rows
+    from workbench.suites.runner import run_suite
+    from workbench.suites.suite import expand, load_suite
+
+    path = resolve_config(args.suite, kind="suites")
+    overrides = args.set or []
+    suite = load_suite(path, overrides)
+    expansion = expand(suite, overrides)
+    out = Path(args.out) if args.out else Path("results") / suite.name
+    for note in suite.notes:
+        print(f"note: {note}")
+    in_process = suite.executor == "in-process"
+    if in_process and (args.workers or args.scheduler):
+        print(f"note: suite {suite.name} runs in-process (executor = \"in-process\"); --workers/--scheduler ignored")
+    if args.dry_run:
+        print(f"{suite.name}: {len(expansion.runs)} runs ({expansion.duplicates} duplicates after --set removed)")
+        for spec in expansion.runs[:10]:
+            params = ", ".join(f"{k}={v}" for k, v in spec.params)
+            print(f"  {spec.run_id} {spec.stack} {spec.plant} {spec.scenario} seed={spec.seed} {params}")
+        return 0
+    backend = open_backend(args.workers, args.scheduler, in_process)
+    bars: list = []
+
+    def on_start(progress) -> None:
+        print(
+            f"{suite.name}: {progress.planned} runs, {progress.skipped} already in {out}, "
+            f"{progress.to_run} to run on {backend.description}"
+        )
+        bars.append(tqdm(total=progress.to_run, unit="run", dynamic_ncols=True, disable=args.no_progress or None))
+
+    def on_row(progress, row) -> None:
+        bar = bars[0]
+        bar.set_postfix(done=progress.done, failed=progress.failed, left=progress.left, refresh=False)
+        bar.update(1)
+
+    try:
+        result = run_suite(expansion, out, backend, on_start, on_row, command=sys.argv)
+    except KeyboardInterrupt:
+        if bars:
+            bars[0].close()
+        backend.close(cancel=True)
+        print(f"interrupted; the finished runs are in {out} (run the same command to go on)", file=sys.stderr)
+        return 130
+    finally:
+        if bars:
+            bars[0].close()
+    backend.close()
+    p = result.progress
+    print(
+        f"{suite.name}: {p.done} runs in {p.elapsed:.1f} s ({p.failed} failed), {p.skipped} skipped (already done);"
+        f" results in {out / 'results.csv'}"
+    )
+    ids = {spec.run_id for spec in expansion.runs}
+    rows = [r for r in read_rows(out) if r["suite"] == suite.name and r["run_id"] in ids]
+    _print_tallies(rows)
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from workbench.report.build import build_report
+
+    files = build_report(Path(args.results), Path(args.out) if args.out else None)
+    for kind, path in files.items():
+        print(f"{kind:9s} {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="workbench", description="Biped walking control workbench.")
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
@@ -98,10 +195,28 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", help="output folder (default: a fresh folder under runs/)")
     run.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     run.add_argument("--json", action="store_true", help="print the summary as JSON")
+    run.add_argument(
+        "--snapshots", action="store_true", help="also snapshots.png: the robot at six instants (pybullet)"
+    )
     run.set_defaults(func=cmd_run)
     lst = sub.add_parser("list", help="registered stages, robots and scenario files")
     lst.add_argument("--params", action="store_true", help="also every parameter with default and unit")
     lst.set_defaults(func=cmd_list)
+    bench = sub.add_parser("bench", help="run a benchmark suite, appending rows to a results file")
+    bench.add_argument("suite", help="suite TOML file or bundled suite name (benchmarks/suites/)")
+    bench.add_argument("--out", help="results folder (default: results/<suite name>)")
+    bench.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
+    bench.add_argument("--scheduler", metavar="ADDRESS", help="run on the Dask cluster at this scheduler address")
+    bench.add_argument(
+        "--set", action="append", metavar="SECTION.KEY=VALUE", help="override a setting of every run (or suite.KEY)"
+    )
+    bench.add_argument("--dry-run", action="store_true", help="only expand the suite and print the run count")
+    bench.add_argument("--no-progress", action="store_true", help="no progress bar")
+    bench.set_defaults(func=cmd_bench)
+    report = sub.add_parser("report", help="write the Markdown and HTML comparison report of a results folder")
+    report.add_argument("results", help="results folder written by `workbench bench`")
+    report.add_argument("--out", help="report folder (default: <results>/report)")
+    report.set_defaults(func=cmd_report)
     return parser
 
 

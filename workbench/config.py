@@ -2,7 +2,9 @@
 
 A configuration has the sections ``[robot]``, ``[plant]``, ``[locomotion]``, ``[ik]`` and
 ``[scenario]``. In the first four, ``kind`` picks a registered implementation and the other
-keys are its parameters (see ``workbench list --params``). Everything wrong is reported as
+keys are its parameters (see ``workbench list --params``). A plant may suggest locomotion
+settings it needs (``Plant.locomotion_defaults``, e.g. the COM feedback scheme on
+``pybullet``); they apply when the configuration leaves them unset, and are recorded. Everything wrong is reported as
 one :class:`ConfigError` line naming the item and the valid choices.
 """
 
@@ -18,16 +20,16 @@ from pathlib import Path
 from typing import Any
 
 import controllers
-from controllers.params import ParameterError, build_params, coerce
+from controllers.params import ParameterError, build_params, coerce, param_fields
 from controllers.registry import IK_STAGES, UnknownKindError
-from controllers.stacks import locomotion_names, split_settings
+from controllers.stacks import locomotion_names, locomotion_params, split_settings
 from robots import ROBOTS, RobotDescription, RobotError, get_robot
 from workbench.errors import ConfigError
 from workbench.plants import PLANTS
 from workbench.scenario import Scenario, parse_scenario, scenario_to_dict
 
 SECTIONS = ("robot", "plant", "locomotion", "ik", "scenario")
-DEFAULT_KINDS = {"robot": "mighty", "plant": "lipm", "locomotion": "rail-zmp", "ik": "auto"}
+DEFAULT_KINDS = {"robot": "mighty", "plant": "pybullet", "locomotion": "rail-zmp", "ik": "auto"}
 
 # robot fields that a [robot] table may override, with their units
 ROBOT_OVERRIDES = {
@@ -178,6 +180,13 @@ def build_config(data: Mapping[str, Any], source: str = "") -> RunConfig:
             )
         loco_kind = _kind(tables["locomotion"], "locomotion")
         loco_settings = {k: v for k, v in tables["locomotion"].items() if k != "kind"}
+        declared = {
+            name for cls in locomotion_params(loco_kind, loco_settings).values() for name in param_fields(cls)
+        }
+        for key, value in plant_cls.locomotion_defaults.items():
+            if key in declared and key not in loco_settings:
+                loco_settings[key] = value  # the plant's suggestion, recorded with the run
+                tables["locomotion"][key] = value
         split_settings(loco_kind, loco_settings)  # validates
         if not tables["scenario"]:
             raise ConfigError("[scenario]: missing (goals and duration)")

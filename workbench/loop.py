@@ -13,6 +13,7 @@ from controllers import IK_STAGES, build_locomotion
 from controllers.types import Foot, Pose2, wrap_angle
 from workbench.config import RunConfig
 from workbench.plants import PLANTS
+from workbench.quiet import silenced_fds
 
 TRACE_COLUMNS = (
     "t",
@@ -32,6 +33,8 @@ TRACE_COLUMNS = (
 ``phase`` 0 double, 1 left support, 2 right support; ``swing`` -1 none, 0 left, 1 right."""
 
 STAGES = ("footstep", "com", "locomotion", "ik", "plant", "cycle")
+"""Timed stages; a plant with a physics engine adds ``physics`` (inside ``plant``) and
+``control``, the cycle without the physics step."""
 
 
 @dataclass
@@ -48,6 +51,7 @@ class RunResult:
     wall_time_s: float
     stats: dict[str, Any] = field(default_factory=dict)
     final_body: Pose2 | None = None
+    keyframes: list[tuple[float, tuple, tuple, tuple]] = field(default_factory=list)  # see Plant
 
 
 def initial_stance(config: RunConfig) -> tuple[Pose2, Pose2]:
@@ -65,9 +69,10 @@ def simulate(config: RunConfig, progress: Any = None) -> RunResult:
     """
     robot, dt = config.robot, config.dt
     scenario = config.scenario
-    plant = PLANTS.get(config.plant.kind)(config.plant.params, robot, dt)
-    locomotion = build_locomotion(config.locomotion_kind, config.locomotion, robot, dt)
-    ik = IK_STAGES.get(config.ik.kind)(config.ik.params, robot, dt)
+    with silenced_fds():  # C++ libraries (PyBullet, PlaCo) print while loading models
+        plant = PLANTS.get(config.plant.kind)(config.plant.params, robot, dt)
+        locomotion = build_locomotion(config.locomotion_kind, config.locomotion, robot, dt)
+        ik = IK_STAGES.get(config.ik.kind)(config.ik.params, robot, dt)
     try:
         return _loop(config, plant, locomotion, ik, progress)
     finally:
@@ -79,9 +84,10 @@ def _loop(config, plant, locomotion, ik, progress) -> RunResult:
     scenario = config.scenario
     n = int(round(scenario.duration / dt))
     left0, right0 = initial_stance(config)
-    obs = plant.reset(left0, right0)
-    locomotion.reset(obs)
-    ik.reset(obs)
+    with silenced_fds():
+        obs = plant.reset(left0, right0)
+        locomotion.reset(obs)
+        ik.reset(obs)
     zeta = config.robot.zeta
     clock = time.perf_counter_ns
     sub = locomotion.sub_timings_ns
@@ -91,6 +97,9 @@ def _loop(config, plant, locomotion, ik, progress) -> RunResult:
     t_plant = np.zeros(n, dtype=np.int64)
     t_cycle = np.zeros(n, dtype=np.int64)
     t_sub = {name: np.zeros(n, dtype=np.int64) for name in sub_names}
+    plant_sub = plant.sub_timings_ns  # e.g. the physics step inside plant.step
+    plant_sub_names = tuple(plant_sub)
+    t_plant_sub = {name: np.zeros(n, dtype=np.int64) for name in plant_sub_names}
     rows: list[tuple] = []
     footsteps: list[dict[str, Any]] = []
     pushes = list(scenario.pushes)
@@ -144,6 +153,8 @@ def _loop(config, plant, locomotion, ik, progress) -> RunResult:
         t_plant[k] = c3 - c2
         for name in sub_names:
             t_sub[name][k] = sub[name]
+        for name in plant_sub_names:
+            t_plant_sub[name][k] = plant_sub[name]
         cycles = k + 1
         t_cycle[k] = clock() - c0
         if progress is not None and obs.t >= next_report:
@@ -156,6 +167,10 @@ def _loop(config, plant, locomotion, ik, progress) -> RunResult:
     for name in sub_names:
         timings[name] = t_sub[name][:cycles]
     timings["cycle"] = t_cycle[:cycles]
+    for name in plant_sub_names:
+        timings[name] = t_plant_sub[name][:cycles]
+    if "physics" in plant_sub:
+        timings["control"] = timings["cycle"] - timings["physics"]  # the cycle without physics
     stats = {**locomotion.stats(), **ik.stats(), **plant.stats()}
     return RunResult(
         trace=np.array(rows, dtype=float).reshape(-1, len(TRACE_COLUMNS)),
@@ -168,6 +183,7 @@ def _loop(config, plant, locomotion, ik, progress) -> RunResult:
         wall_time_s=wall,
         stats=stats,
         final_body=obs.T_world_body,
+        keyframes=list(plant.keyframes),
     )
 
 

@@ -97,3 +97,115 @@ def summarize(result: RunResult, config: Any) -> dict[str, Any]:
         "real_time_factor": round(result.sim_time_s / result.wall_time_s, 2) if result.wall_time_s > 0 else None,
         "stats": result.stats,
     }
+
+
+# --- suite metrics: divergence, reaction to a goal change, push context, timing percentiles ---
+
+REACTION_TOLERANCE_M = 1e-6  # [m] a footstep target or ZMP command "reacted" beyond this change
+REACTION_TOLERANCE_RAD = 1e-6  # [rad] same, for the target yaw
+FINITE_COLUMNS = ("com_x", "com_y", "com_vx", "com_vy", "zmp_des_x", "zmp_des_y")
+
+
+def first_non_finite(trace: np.ndarray) -> tuple[float, str] | None:
+    """Time and column of the first NaN or infinity in the COM state or ZMP command, if any."""
+    if trace.size == 0:
+        return None
+    cols = [COL[name] for name in FINITE_COLUMNS]
+    bad = ~np.isfinite(trace[:, cols])
+    rows = np.flatnonzero(bad.any(axis=1))
+    if rows.size == 0:
+        return None
+    k = int(rows[0])
+    return float(trace[k, COL["t"]]), FINITE_COLUMNS[int(np.flatnonzero(bad[k])[0])]
+
+
+def _differs(a: np.ndarray, b: np.ndarray, tol: float, angle: bool = False) -> np.ndarray:
+    d = np.angle(np.exp(1j * (a - b))) if angle else a - b
+    return (np.isnan(a) != np.isnan(b)) | (np.abs(np.nan_to_num(d)) > tol)
+
+
+def _reference_rows(trace: np.ndarray, reference: np.ndarray | None, k0: int) -> np.ndarray:
+    """Rows to compare ``trace[k0:]`` with: the reference run's, or the row before ``k0`` held."""
+    n = trace.shape[0] - k0
+    if reference is None:
+        return np.repeat(trace[max(k0 - 1, 0)][None, :], n, axis=0)
+    ref = reference[k0 : k0 + n]
+    if ref.shape[0] < n:  # the reference run ended (fell) earlier: compare over the common part
+        pad = np.full((n - ref.shape[0], trace.shape[1]), np.nan)
+        ref = np.vstack([ref, pad])
+    return ref
+
+
+def goal_change_index(trace: np.ndarray, t_change: float, reference: np.ndarray | None = None) -> int | None:
+    """First cycle whose goal differs from the reference run's (or, without one, that starts
+    at or after ``t_change``): the cycle in which the controller first sees the new goal."""
+    if trace.size == 0:
+        return None
+    if reference is not None:
+        n = min(trace.shape[0], reference.shape[0])
+        cols = [COL["goal_x"], COL["goal_y"], COL["goal_yaw"]]
+        changed = np.flatnonzero(np.any(trace[:n, cols] != reference[:n, cols], axis=1))
+        if changed.size:
+            return int(changed[0])
+    ks = np.flatnonzero(trace[:, COL["t"]] >= t_change - 1e-9)
+    return int(ks[0]) if ks.size else None
+
+
+def reaction_delay(
+    trace: np.ndarray, t_change: float, columns: tuple[str, ...], reference: np.ndarray | None = None
+) -> float | None:
+    """Delay [s] from the goal change until any of ``columns`` first leaves its reference value.
+
+    The reference is the same run without the goal change (``reference``, compared cycle by
+    cycle), or, without one, the columns' values in the cycle before the change. The delay
+    is measured from the first cycle that sees the new goal, so 0.0 means "reacted in the
+    same cycle". Columns ending in ``yaw`` are compared as angles. None: no reaction until
+    the end of the run.
+    """
+    k0 = goal_change_index(trace, t_change, reference)
+    if k0 is None:
+        return None
+    ref = _reference_rows(trace, reference, k0)
+    moved = np.zeros(trace.shape[0] - k0, dtype=bool)
+    for name in columns:
+        angle = name.endswith("yaw")
+        tol = REACTION_TOLERANCE_RAD if angle else REACTION_TOLERANCE_M
+        moved |= _differs(trace[k0:, COL[name]], ref[:, COL[name]], tol, angle)
+    hits = np.flatnonzero(moved)
+    if hits.size == 0:
+        return None
+    return round(float(trace[k0 + hits[0], COL["t"]] - trace[k0, COL["t"]]), 6)
+
+
+def responsiveness(trace: np.ndarray, t_change: float, reference: np.ndarray | None = None) -> dict[str, Any]:
+    """Reaction delays [s] of the footstep target and of the ZMP command to a goal change."""
+    dt = float(trace[1, COL["t"]] - trace[0, COL["t"]]) if trace.shape[0] > 1 else math.nan
+    target = reaction_delay(trace, t_change, ("target_x", "target_y", "target_yaw"), reference)
+    zmp = reaction_delay(trace, t_change, ("zmp_des_x", "zmp_des_y"), reference)
+    return {
+        "target_delay_s": target,
+        "zmp_delay_s": zmp,
+        "target_delay_cycles": None if target is None else int(round(target / dt)),
+        "zmp_delay_cycles": None if zmp is None else int(round(zmp / dt)),
+        "reference": "run without the change" if reference is not None else "values before the change",
+    }
+
+
+def push_context(trace: np.ndarray, t_push: float) -> dict[str, Any]:
+    """Support phase and time left before touchdown in the cycle a push starts."""
+    ks = np.flatnonzero(trace[:, COL["t"]] >= t_push - 1e-9) if trace.size else np.array([])
+    if ks.size == 0:
+        return {"push_phase": None, "push_time_to_touchdown_s": None}
+    row = trace[int(ks[0])]
+    ttd = float(row[COL["time_to_touchdown"]])
+    return {
+        "push_phase": int(row[COL["phase"]]),
+        "push_time_to_touchdown_s": None if math.isnan(ttd) else round(ttd, 6),
+    }
+
+
+def timing_percentiles(ns: np.ndarray, points: int = 101) -> list[float]:
+    """Per-cycle durations [us] at ``points`` evenly spaced percentiles (0 to 100)."""
+    if ns.size == 0:
+        return []
+    return [round(float(v), 3) for v in np.percentile(ns.astype(float) / 1e3, np.linspace(0, 100, points))]

@@ -68,6 +68,13 @@ class ZmpSteppingParams:
     blend_gain: float = param(
         0.02, "-", "share of the measured-minus-reference error removed per cycle (blend)", ge=0.0, le=1.0
     )
+    admittance_gain: float = param(
+        0.5, "1/s", "gain k of the COM-target offset driven by desired-ZMP minus CoP (admittance)", ge=0.0
+    )
+    admittance_leak: float = param(
+        2.0, "1/s", "rate at which the admittance offset decays back to zero", ge=0.0, le=100.0
+    )
+    admittance_limit: float = param(0.02, "m", "bound on each component of the admittance offset", gt=0.0)
 
     def __post_init__(self) -> None:
         if not self.min_swing_time < self.step_time:
@@ -122,7 +129,10 @@ class ZmpStepping(ComStage):
         self._reset_state()
 
     def _reset_state(self) -> None:
-        self.reference = ComReference(self.params.feedback, self.zeta, self.dt, self.params.blend_gain)
+        p = self.params
+        self.reference = ComReference(
+            p.feedback, self.zeta, self.dt, p.blend_gain, p.admittance_gain, p.admittance_leak, p.admittance_limit
+        )
         self._t_touchdown: float | None = None
         self._swing: Foot | None = None
         self._t_liftoff = 0.0

@@ -35,12 +35,19 @@ class Plant(ABC):
     summary: ClassVar[str] = ""
     takes_joint_targets: ClassVar[bool] = False  # whether step() needs IK output
     default_ik: ClassVar[str] = "none"
+    # locomotion settings this plant suggests when the configuration leaves them unset
+    # (applied only to keys the locomotion stages declare), e.g. the feedback scheme
+    locomotion_defaults: ClassVar[dict[str, Any]] = {}
 
     def __init__(self, params: Any, robot: RobotDescription, dt: float) -> None:
         self.params = params
         self.robot = robot
         self.dt = dt
         self.fall = FallStatus()
+        self.sub_timings_ns: dict[str, int] = {}  # e.g. "physics", filled every step
+        # (t, base position, base orientation (x, y, z, w), joint positions) now and then,
+        # for snapshots; plants without a full model leave it empty
+        self.keyframes: list[tuple[float, tuple, tuple, tuple]] = []
 
     @abstractmethod
     def reset(self, T_world_left: Pose2, T_world_right: Pose2) -> Observation:

@@ -1,0 +1,342 @@
+"""The forward-dynamics plant ``pybullet``: the robot's URDF in PyBullet at 1 kHz.
+
+The joints are position-servoed (PyBullet's ``POSITION_CONTROL``, gains ``position_gain``
+and ``velocity_gain``, torque limited to the URDF efforts) towards the IK's targets. The
+robot starts on the floor in its knee-bent posture, its feet at the poses given to
+:meth:`reset` (the posture is solved with the same PlaCo model as the ``placo`` IK).
+
+What the controllers read comes from the simulator:
+
+- the trunk pose: the *link* frame, computed from the base's inertial frame that
+  ``getBasePositionAndOrientation`` returns and the URDF's inertial offset;
+- the joint states (``getJointStates``);
+- the COM and its velocity: the robot model (pinocchio, on the same URDF) evaluated at the
+  measured base and joint state, which is cheaper than summing PyBullet's link states;
+- the feet poses and sole heights: the same model's ``left_foot`` / ``right_foot`` frames;
+- the measured ZMP: the centre of pressure, the normal-force-weighted mean of the contact
+  points between the robot and the floor;
+- the feet in contact: those carrying more than ``contact_force`` of normal force.
+
+Fall criterion, checked every cycle (the first one met ends the walk):
+
+- ``trunk_low``: the trunk frame's origin (the mid-hip point) is below ``min_trunk_height``;
+- ``trunk_tilted``: the trunk's z axis is more than ``max_trunk_tilt`` from the vertical;
+- ``link_on_ground:<link>``: a link other than the feet touches the floor.
+
+A push applies a constant horizontal force ``impulse / duration`` at the trunk's COM for
+``duration``. All PyBullet console output (the ``pybullet build time`` line at import, the
+``b3Warning`` lines of loading) is redirected away from the CLI's output.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from controllers.ik.placo_ik import PlacoIkParams, WholeBodyKinematics
+from controllers.params import param
+from controllers.types import Command, Observation, Pose2
+from robots import GRAVITY, RobotDescription
+from workbench.errors import RunError
+from workbench.plants.base import PLANTS, FallStatus, Plant
+from workbench.quiet import silenced_fds
+
+with silenced_fds():
+    import pybullet as pb
+
+
+@dataclass(frozen=True)
+class PybulletParams:
+    """Parameters of the PyBullet plant."""
+
+    dt: float = param(0.001, "s", "simulation step, equal to the control cycle", gt=0.0, le=0.01)
+    gui: bool = param(False, "-", "open PyBullet's window (DIRECT, headless, when false)")
+    position_gain: float = param(0.3, "-", "PyBullet POSITION_CONTROL position gain", gt=0.0, le=1.0)
+    velocity_gain: float = param(1.0, "-", "PyBullet POSITION_CONTROL velocity gain", ge=0.0, le=1.0)
+    feedforward_velocity: bool = param(
+        True, "-", "servo towards the targets' finite-difference velocity, else towards rest"
+    )
+    lateral_friction: float = param(1.0, "-", "friction coefficient of the floor and soles", gt=0.0)
+    solver_iterations: int = param(50, "-", "PyBullet constraint solver iterations per step", gt=0)
+    contact_force: float = param(1.0, "N", "a foot is in contact above this normal force", ge=0.0)
+    min_trunk_height: float = param(0.17, "m", "fall when the trunk origin is lower", gt=0.0)
+    max_trunk_tilt: float = param(35.0, "deg", "fall when the trunk tilts more", gt=0.0, le=90.0)
+    keyframe_period: float = param(0.05, "s", "period of the recorded poses (for snapshots)", gt=0.0)
+
+
+class _Bullet:
+    """One PyBullet connection; every call carries its client id."""
+
+    def __init__(self, gui: bool) -> None:
+        with silenced_fds():
+            self.cid = pb.connect(pb.GUI if gui else pb.DIRECT)
+        if self.cid < 0:
+            raise RunError("PyBullet: could not connect" + (" a GUI (no display?)" if gui else ""))
+
+    def close(self) -> None:
+        if self.cid >= 0:
+            with silenced_fds():
+                pb.disconnect(physicsClientId=self.cid)
+            self.cid = -1
+
+
+def load_floor(cid: int, friction: float) -> int:
+    """A static floor at z = 0: a collision plane and a thin visual box."""
+    shape = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=cid)
+    visual = pb.createVisualShape(
+        pb.GEOM_BOX, halfExtents=[3.0, 3.0, 0.005], visualFramePosition=[0, 0, -0.005],
+        rgbaColor=[0.82, 0.84, 0.8, 1.0], physicsClientId=cid,
+    )  # fmt: skip
+    floor = pb.createMultiBody(0.0, shape, visual, physicsClientId=cid)
+    pb.changeDynamics(floor, -1, lateralFriction=friction, physicsClientId=cid)
+    return floor
+
+
+def load_robot(cid: int, robot: RobotDescription) -> tuple[int, dict[str, int]]:
+    """Load the robot's URDF; returns its body id and link name -> link index."""
+    if robot.urdf is None:
+        raise RunError(f"robot {robot.name!r} has no URDF; the pybullet plant needs one")
+    with silenced_fds():
+        body = pb.loadURDF(
+            str(robot.urdf), flags=pb.URDF_USE_INERTIA_FROM_FILE, useFixedBase=False, physicsClientId=cid
+        )
+    links = {}
+    for j in range(pb.getNumJoints(body, physicsClientId=cid)):
+        info = pb.getJointInfo(body, j, physicsClientId=cid)
+        links[info[12].decode()] = j
+        links["joint:" + info[1].decode()] = j
+    links[pb.getBodyInfo(body, physicsClientId=cid)[0].decode()] = -1
+    return body, links
+
+
+def quat_to_matrix(quat: tuple[float, float, float, float]) -> np.ndarray:
+    """Rotation matrix of a PyBullet quaternion (x, y, z, w)."""
+    return np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3)
+
+
+@PLANTS.register("pybullet")
+class PybulletPlant(Plant):
+    """The robot's URDF in PyBullet: position-servoed joints, measured COM, CoP and contacts."""
+
+    Params = PybulletParams
+    summary = "PyBullet forward dynamics, position-servoed joints, measured COM/CoP/contacts"
+    takes_joint_targets = True
+    default_ik = "placo"
+    # The measured state is not the model's own: the COM stage integrates a reference COM
+    # pulled 2 % a cycle towards the measured one (``blend``, the scheme that walked every
+    # paper scenario here; ``measured`` falls within seconds, ``reference`` and
+    # ``admittance`` fell on paper_a), and lifts off only once the law's ZMP is 15 mm inside
+    # the support sole (at the edge, the foot rolls as it takes the whole weight).
+    locomotion_defaults = {"feedback": "blend", "liftoff_margin": 0.015}
+
+    def __init__(self, params: PybulletParams, robot: RobotDescription, dt: float) -> None:
+        super().__init__(params, robot, dt)
+        if robot.urdf is None or not robot.joint_names:
+            raise RunError(f"robot {robot.name!r} has no full model; the pybullet plant needs a URDF")
+        self._max_tilt = math.radians(params.max_trunk_tilt)
+        self._bullet = _Bullet(params.gui)
+        cid = self._bullet.cid
+        self.cid = cid
+        pb.setGravity(0.0, 0.0, -GRAVITY, physicsClientId=cid)
+        pb.setTimeStep(dt, physicsClientId=cid)
+        pb.setPhysicsEngineParameter(numSolverIterations=params.solver_iterations, physicsClientId=cid)
+        self.floor = load_floor(cid, params.lateral_friction)
+        self.body, links = load_robot(cid, robot)
+        self._joints = [links["joint:" + name] for name in robot.joint_names]
+        # the robot model for COM and feet from the measured state
+        self._model = pin.buildModelFromUrdf(str(robot.urdf), pin.JointModelFreeFlyer())
+        self._data = self._model.createData()
+        self._foot_frames = [self._model.getFrameId(f) for f in robot.foot_frames]
+        # the links carrying the soles: the children of the joints the sole frames hang on
+        self._foot_links = {}
+        for side, frame in enumerate(self._foot_frames):
+            joint_name = self._model.names[self._model.frames[frame].parentJoint]
+            self._foot_links[links["joint:" + joint_name]] = side
+        self._link_names = {index: name for name, index in links.items() if not name.startswith("joint:")}
+        for link in self._foot_links:
+            pb.changeDynamics(
+                self.body,
+                link,
+                lateralFriction=params.lateral_friction,
+                frictionAnchor=True,
+                physicsClientId=cid,
+            )
+        n = len(self._joints)
+        pb.setJointMotorControlArray(
+            self.body, self._joints, pb.VELOCITY_CONTROL, targetVelocities=[0.0] * n, forces=[0.0] * n,
+            physicsClientId=cid,
+        )  # fmt: skip
+        self._efforts = [pb.getJointInfo(self.body, j, physicsClientId=cid)[10] for j in self._joints]
+        self._kp = [params.position_gain] * n
+        self._kd = [params.velocity_gain] * n
+        dyn = pb.getDynamicsInfo(self.body, -1, physicsClientId=cid)
+        self._p_trunk_inertial = np.array(dyn[3])  # inertial frame origin in the trunk link frame
+        self._q_trunk_inertial = dyn[4]
+        self._pin_q_index = np.array(
+            [self._model.joints[self._model.getJointId(n)].idx_q for n in robot.joint_names]
+        )
+        self._pin_v_index = np.array(
+            [self._model.joints[self._model.getJointId(n)].idx_v for n in robot.joint_names]
+        )
+        self._q = pin.neutral(self._model)
+        self._v = np.zeros(self._model.nv)
+        self._kinematics: WholeBodyKinematics | None = None
+        self.sub_timings_ns = {"physics": 0}
+        self._push_force: tuple[float, float, float] | None = None
+        self._push_end = 0.0
+        self.t = 0.0
+        self._q_target_prev: np.ndarray | None = None
+        self.max_tilt_rad = 0.0
+        self.weight_n = float(sum(i.mass for i in self._model.inertias)) * GRAVITY
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, T_world_left: Pose2, T_world_right: Pose2) -> Observation:
+        cid = self.cid
+        if self._kinematics is None:
+            with silenced_fds():
+                self._kinematics = WholeBodyKinematics(self.robot, PlacoIkParams(), self.dt)
+        kin = self._kinematics
+        err = kin.stand(T_world_left, T_world_right)
+        if err > 1e-4:
+            raise RunError(f"pybullet plant: no standing posture for the feet given (error {err:.2e} m)")
+        T_trunk = kin.T_world_trunk
+        q_joints = kin.q_joints
+        R = T_trunk[:3, :3]
+        quat = pin.Quaternion(R).coeffs()  # x, y, z, w
+        p_inertial = T_trunk[:3, 3] + R @ self._p_trunk_inertial
+        pb.resetBasePositionAndOrientation(self.body, p_inertial.tolist(), quat.tolist(), physicsClientId=cid)
+        pb.resetBaseVelocity(self.body, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], physicsClientId=cid)
+        for j, q in zip(self._joints, q_joints, strict=True):
+            pb.resetJointState(self.body, j, float(q), 0.0, physicsClientId=cid)
+        self._q_target_prev = np.array(q_joints)
+        self._hold = list(map(float, q_joints))
+        self.t = 0.0
+        self.fall = FallStatus()
+        self.keyframes = []
+        self._push_force = None
+        self.max_tilt_rad = 0.0
+        self._next_keyframe = 0.0
+        return self._observe()
+
+    # ------------------------------------------------------------------ stepping
+    def push(self, impulse: tuple[float, float], duration: float) -> None:
+        self._push_force = (impulse[0] / duration, impulse[1] / duration, 0.0)
+        self._push_end = self.t + duration
+
+    def step(self, command: Command, q_targets: np.ndarray | None) -> Observation:
+        cid = self.cid
+        if q_targets is None:
+            raise RunError("pybullet plant: needs joint targets (an IK stage such as 'placo')")
+        targets = q_targets.tolist()
+        n = len(targets)
+        if self.params.feedforward_velocity:
+            velocities = ((q_targets - self._q_target_prev) / self.dt).tolist()
+            self._q_target_prev = np.array(q_targets)
+        else:
+            velocities = [0.0] * n
+        pb.setJointMotorControlArray(
+            self.body, self._joints, pb.POSITION_CONTROL, targetPositions=targets, targetVelocities=velocities,
+            forces=self._efforts, positionGains=self._kp, velocityGains=self._kd, physicsClientId=cid,
+        )  # fmt: skip
+        if self._push_force is not None:
+            if self.t < self._push_end - 1e-12:
+                pos, _ = pb.getBasePositionAndOrientation(self.body, physicsClientId=cid)
+                pb.applyExternalForce(
+                    self.body, -1, self._push_force, pos, pb.WORLD_FRAME, physicsClientId=cid
+                )
+            else:
+                self._push_force = None
+        t0 = time.perf_counter_ns()
+        pb.stepSimulation(physicsClientId=cid)
+        self.sub_timings_ns["physics"] = time.perf_counter_ns() - t0
+        self.t += self.dt
+        if self.params.gui:
+            time.sleep(self.dt)
+        return self._observe()
+
+    # ------------------------------------------------------------------ observation
+    def _observe(self) -> Observation:
+        cid = self.cid
+        body = self.body
+        p_inertial, quat = pb.getBasePositionAndOrientation(body, physicsClientId=cid)
+        v_inertial, omega = pb.getBaseVelocity(body, physicsClientId=cid)
+        R = quat_to_matrix(quat)
+        offset = R @ self._p_trunk_inertial
+        p_trunk = np.array(p_inertial) - offset
+        omega = np.array(omega)
+        v_trunk = np.array(v_inertial) - np.cross(omega, offset)
+        states = pb.getJointStates(body, self._joints, physicsClientId=cid)
+        q_joints = np.array([s[0] for s in states])
+        dq_joints = np.array([s[1] for s in states])
+        q, v = self._q, self._v
+        q[:3] = p_trunk
+        q[3:7] = quat  # pinocchio's free flyer: x, y, z, qx, qy, qz, qw
+        q[self._pin_q_index] = q_joints
+        v[:3] = R.T @ v_trunk  # local frame
+        v[3:6] = R.T @ omega
+        v[self._pin_v_index] = dq_joints
+        model, data = self._model, self._data
+        com = pin.centerOfMass(model, data, q, v)
+        vcom = data.vcom[0]
+        feet = []
+        for frame in self._foot_frames:
+            M = pin.updateFramePlacement(model, data, frame)
+            Rf, pf = M.rotation, M.translation
+            feet.append((Pose2(float(pf[0]), float(pf[1]), math.atan2(Rf[1, 0], Rf[0, 0])), float(pf[2])))
+        # contacts: CoP and feet in contact; any other link on the floor is a fall
+        force = [0.0, 0.0]
+        fx = fy = ftot = 0.0
+        other = None
+        for c in pb.getContactPoints(bodyA=body, bodyB=self.floor, physicsClientId=cid):
+            fn = c[9]
+            if fn <= 0.0:
+                continue
+            foot = self._foot_links.get(c[3])
+            if foot is None:
+                other = c[3]
+                continue
+            force[foot] += fn
+            fx += fn * c[6][0]
+            fy += fn * c[6][1]
+            ftot += fn
+        self.total_normal_force = ftot
+        zmp = (fx / ftot, fy / ftot) if ftot > 0.0 else None
+        threshold = self.params.contact_force
+        obs = Observation(
+            t=self.t,
+            p_world_com=(float(com[0]), float(com[1]), float(com[2])),
+            v_world_com=(float(vcom[0]), float(vcom[1]), float(vcom[2])),
+            T_world_left=feet[0][0],
+            T_world_right=feet[1][0],
+            z_left=feet[0][1],
+            z_right=feet[1][1],
+            contact_left=force[0] > threshold,
+            contact_right=force[1] > threshold,
+            p_world_zmp=zmp,
+            q_joints=q_joints,
+            dq_joints=dq_joints,
+        )
+        tilt = math.acos(min(1.0, max(-1.0, R[2, 2])))
+        self.max_tilt_rad = max(self.max_tilt_rad, tilt)
+        if not self.fall.fell:
+            if p_trunk[2] < self.params.min_trunk_height:
+                self._fall(self.t, "trunk_low")
+            elif tilt > self._max_tilt:
+                self._fall(self.t, "trunk_tilted")
+            elif other is not None:
+                self._fall(self.t, f"link_on_ground:{self._link_names.get(other, other)}")
+        if self.t >= self._next_keyframe - 1e-9:
+            self.keyframes.append((self.t, tuple(p_inertial), tuple(quat), tuple(q_joints.tolist())))
+            self._next_keyframe += self.params.keyframe_period
+        return obs
+
+    def stats(self) -> dict[str, Any]:
+        return {"max_trunk_tilt_deg": round(math.degrees(self.max_tilt_rad), 3)}
+
+    def close(self) -> None:
+        self._bullet.close()
