@@ -1,0 +1,1 @@
+"""Monolithic walk generators from other libraries, behind the LocomotionStage interface."""

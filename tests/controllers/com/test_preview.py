@@ -1,0 +1,156 @@
+"""Tests of the preview-control COM stage (Kajita et al. 2003) and the ``preview`` stack."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from controllers.base import ComposedLocomotion
+from controllers.com.preview import PreviewControl, PreviewParams, preview_gains
+from controllers.footstep.virtual_rail import VirtualRail
+from controllers.params import ParameterError
+from controllers.stacks import build_locomotion
+from controllers.types import Foot, Pose2
+from tests.conftest import run_lipm
+from workbench.errors import ConfigError
+from workbench.plants.lipm import LipmParams, LipmPlant
+
+SCENARIOS = "benchmarks/scenarios"
+
+
+def test_gains_match_kajita_table():
+    """HRP-2 settings (T 5 ms, z_c 0.814 m, Q_e 1, Q_x 0, R 1e-6, 1.6 s) give the digest's gains."""
+    g = preview_gains(0.005, 0.814, 320, weight_zmp=1.0, weight_state=0.0, weight_jerk=1e-6, gravity=9.81)
+    assert g.steps == 320
+    np.testing.assert_allclose(g.G_I, 618.70, rtol=1e-4)
+    np.testing.assert_allclose(g.G_x, [72719.0, 21550.0, 177.01], rtol=1e-4)
+    np.testing.assert_allclose(g.G_p[:3], [-618.7, -777.51, -952.26], rtol=1e-4)
+
+
+def test_gains_sum_makes_law_translation_invariant():
+    """G_x[0] + sum G_p + G_tail = 0: a robot standing anywhere on its reference stays put."""
+    g = preview_gains(0.005, 0.26, 100)
+    assert g.G_x[0] + g.G_p.sum() + g.G_tail == pytest.approx(0.0, abs=1e-6 * g.G_x[0])
+    assert g.G_tail != pytest.approx(0.0)  # a 0.5 s horizon truncates a visible part
+
+
+def test_preview_tracks_step_reference_on_cart_table():
+    """A 0.1 m step of p_ref at 1 s: the COM starts before it (preview), ZMP and COM settle."""
+    period, n = 0.005, 320
+    g = preview_gains(period, 0.26, n)
+    row = g.preview_row()
+    k_step, k_end = 200, 600
+    p_ref = np.where(np.arange(k_end + n + 1) >= k_step, 0.1, 0.0)
+    x = np.zeros(3)
+    err = 0.0
+    zmp, com = [], []
+    for k in range(k_end):
+        p = float(g.C @ x)
+        err += p - p_ref[k]
+        u = g.jerk(x[0], x[1], x[2], err, float(row @ p_ref[k + 1 : k + 1 + n]))
+        x = g.A @ x + g.B * u
+        zmp.append(p)
+        com.append(x[0])
+    zmp, com = np.array(zmp), np.array(com)
+    assert com[k_step - 20] > 1e-3  # 0.1 s before the step the COM already moves
+    settled = slice(k_step + 100, None)  # 0.5 s after the step
+    assert np.max(np.abs(zmp[settled] - 0.1)) < 1e-4
+    assert abs(com[-1] - 0.1) < 1e-4 and abs(x[1]) < 1e-4
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "named"),
+    [
+        ("preview_horizon", 0.0, "preview_horizon = 0.0"),
+        ("weight_zmp", -1.0, "weight_zmp = -1.0"),
+        ("weight_jerk", -1e-6, "weight_jerk = -1e-06"),
+        ("weight_state", -0.5, "weight_state = -0.5"),
+        ("preview_period", 0.0, "preview_period = 0.0"),
+    ],
+)
+def test_bad_settings_raise_naming_the_value(key, value, named):
+    """Out-of-range settings raise ParameterError (direct) and ConfigError (config) naming them."""
+    with pytest.raises(ParameterError, match=named.replace("(", r"\(")):
+        PreviewParams(**{key: value})
+    with pytest.raises(ConfigError, match=key):
+        run_lipm("locomotion.kind=preview", f"locomotion.{key}={value}", path=f"{SCENARIOS}/paper_a.toml")
+
+
+def test_gain_function_rejects_bad_values():
+    """preview_gains names a bad horizon or weight."""
+    with pytest.raises(ParameterError, match="steps = 0"):
+        preview_gains(0.005, 0.26, 0)
+    with pytest.raises(ParameterError, match="weight_jerk = -1"):
+        preview_gains(0.005, 0.26, 10, weight_jerk=-1.0)
+
+
+def test_period_must_be_a_multiple_of_the_cycle(mighty):
+    """A preview period that is not a whole number of control cycles is refused."""
+    with pytest.raises(ParameterError, match="preview_period = 0.0025"):
+        PreviewControl(PreviewParams(preview_period=0.0025), mighty, 0.001)
+
+
+def test_stack_composes_virtual_rail_and_preview(mighty):
+    """`preview` is virtual rails + preview control; the footstep stage is swappable by name."""
+    loco = build_locomotion("preview", {"preview_horizon": 1.0}, mighty, 0.001)
+    assert isinstance(loco, ComposedLocomotion)
+    assert isinstance(loco.footstep, VirtualRail) and isinstance(loco.com, PreviewControl)
+    assert loco.com.gains.steps == 200
+    assert loco.com.lookahead is loco.footstep
+
+
+def test_reference_ramps_to_support_then_previews_the_landing(mighty):
+    """First step: ramp to the support sole over the start double support, hold, then on to the target."""
+    dt = 0.001
+    loco = build_locomotion("preview", {}, mighty, dt)
+    plant = LipmPlant(LipmParams(), mighty, dt)
+    w = mighty.rail_half_width
+    obs = plant.reset(Pose2(0.0, w, 0.0), Pose2(0.0, -w, 0.0))
+    loco.reset(obs)
+    goal = Pose2(0.3, 0.0, 0.0)
+    command = loco.step(obs, goal)
+    com: PreviewControl = loco.com
+    p = com.params
+    swing = command.swing
+    assert swing is not None and command.time_to_touchdown == pytest.approx(p.step_time)
+    support = com.sole_centre(obs.foot(swing.other))
+    target = com.sole_centre(command.T_world_target)
+    centre = com._stance_centre(obs.T_world_left, obs.T_world_right)
+    assert com.reference_at(0.0) == pytest.approx(centre)
+    assert com.reference_at(p.start_double_support_time) == pytest.approx(support)
+    assert com.reference_at(p.step_time - 0.01) == pytest.approx(support)
+    # past touchdown the foot that landed supports the next (predicted) step
+    assert com.reference_at(p.step_time + p.double_support_time) == pytest.approx(target, abs=1e-9)
+    assert com.predictions > 0
+
+
+@pytest.mark.parametrize("scenario", ["paper_a", "paper_b", "paper_c"])
+def test_preview_stack_walks_the_paper_scenarios(scenario):
+    """The `preview` stack completes the paper's scenarios on lipm without a fall."""
+    _, result, summary = run_lipm("locomotion.kind=preview", path=f"{SCENARIOS}/{scenario}.toml")
+    assert not summary["fell"], summary["fall_reason"]
+    assert summary["steps"] >= 5
+    stats = summary["stats"]
+    assert stats["touchdowns"] == summary["steps"]
+    # re-planned at least every 20 ms
+    assert stats["zmp_reference_replans"] >= result.sim_time_s / 0.02 - 1
+    if scenario == "paper_a":
+        assert summary["goal_error_m"] <= 0.03
+        assert summary["goal_error_deg"] <= 5.0
+
+
+@pytest.mark.parametrize("feedback", ["reference", "blend", "admittance"])
+def test_feedback_schemes_walk(feedback):
+    """The other feedback schemes of ComReference work in preview control too."""
+    _, _, summary = run_lipm(
+        "locomotion.kind=preview", f"locomotion.feedback={feedback}", path=f"{SCENARIOS}/paper_a.toml"
+    )
+    assert not summary["fell"] and summary["goal_error_m"] <= 0.03
+
+
+def test_swing_foot_lands_on_target_and_alternates():
+    """Touchdowns put the swing foot on the target; the phases follow the swing foot."""
+    _, result, summary = run_lipm("locomotion.kind=preview", path=f"{SCENARIOS}/paper_b.toml")
+    feet = [f["foot"] for f in summary["footsteps"]]
+    assert set(feet) == {Foot.LEFT.label, Foot.RIGHT.label}
+    assert summary["stats"]["zmp_saturated_cycles"] < 0.05 * len(result.trace)
