@@ -1,0 +1,1105 @@
+"""Herdt et al. 2010: walking MPC with automatic footstep placement (the ``herdt-mpc`` stage).
+
+Model and QP (per horizontal axis, the LIPM with jerk input, :mod:`controllers.mpc.prediction`)
+-------------------------------------------------------------------------------------------
+Decision variables: the jerks ``U_x, U_y`` over the N samples and the positions ``F_x, F_y``
+of the previewed footsteps that support at least one sample of the horizon (usually two
+with a 1.6 s horizon and 0.8 s steps), ordered ``[U_x, F_x, U_y, F_y]``. Cost::
+
+    alpha/2 sum w_j |v_j - v_ref_j|^2 + beta/2 sum w_j |z_j - r_j|^2 + gamma/2 sum w_j |u_j|^2
+
+with ``v_j`` the COM velocity, ``z_j`` the ZMP and ``r_j`` the centre of the sole supporting
+sample ``j`` (a decision variable for a previewed footstep), ``w_j = d_j / T`` the sample's
+interval over the sampling period (1 on the uniform grid of the original).
+Constraints, all linear because every yaw is fixed before the QP:
+
+- ZMP at each sample inside the supporting sole, shrunk by ``zmp_margin``, rotated by that
+  foot's yaw. Which sole supports a sample follows from the step timeline: in single support
+  the stance foot; at a lift-off or touchdown instant the foot in contact on both sides; in
+  the *current* double support (both feet known) the convex hull of both soles; in a
+  *previewed* double support, where the hull would depend on the decision variables, the
+  sole of the foot that is about to support (the landed footstep), a conservative linear
+  approximation (a subset of the hull). With the defaults (0.1 s double support, 0.1 s
+  samples) a double support holds no sample inside it, only its two ends.
+- Footstep ``i`` relative to footstep ``i-1`` (the first relative to the stance foot) inside
+  the allowable stepping region, a convex polygon given for the left foot in the right
+  foot's frame and mirrored for the right foot (the robot's by default), rotated by the
+  previous foot's yaw.
+
+Sample grid: the samples lie on the grid ``t_origin + j T`` of the current step (its
+start), so that with phase durations that are multiples of ``T`` every support switch falls
+on a sample; the first interval is the time to the next grid point (at least
+``min_first_interval``), the others ``T``. Re-planning every 0.1 s on that grid is the
+original scheme; re-planning more often shortens the first interval.
+
+Step timeline and orientation
+-----------------------------
+A step is a double support (``double_support_time``; ``start_double_support_time`` for the
+first step after standing) followed by a single support (``single_support_time``); the feet
+alternate. The first swing foot after standing is the one on the side of the commanded
+lateral motion and turn. Footstep yaws are previewed before the QP: footstep ``i`` takes the
+previewed body yaw at its touchdown, clamped to the hip-yaw limits, i.e. the robot's
+relative-yaw range of the landing foot to its support foot (mirrored for the right foot).
+The landing target of the swing foot moves with each solve until ``freeze_time`` before
+touchdown, then is frozen (a known position in later QPs). The swing foot follows the
+minimum-acceleration law (16) towards it (as :mod:`controllers.com.zmp_stepping`), with a
+``h sin^2(pi u)`` vertical profile.
+
+Velocity term (``velocity_tracking``)
+-------------------------------------
+``instant`` is the original: the COM velocity at each sample. On this robot (zeta = 6.1 1/s
+against HRP-2's 3.5, with the same 0.8 s step) it barely walks sideways: the lateral sway
+a step needs is itself a velocity error, so the QP prefers the narrowest steps, and the
+robot does not reach the paper's goals. ``mean`` (the default) tracks instead the COM's
+mean velocity over the ``velocity_window_steps`` steps before each sample (one gait
+period, two steps, by default; past positions are measured ones), which the periodic sway
+does not affect; everything else is unchanged.
+
+Velocity reference from the goal
+--------------------------------
+Herdt's generator tracks a velocity; here it is derived from the goal configuration by a
+saturated proportional law, previewed over the horizon so that the reference decays as
+the robot nears the goal:
+
+- body estimate (``body_estimate``): ``stance`` (default), the mid-feet frame the current
+  step will leave, ``mid(support, landing target)``; or ``com``, the COM averaged over the
+  window, advanced by half the window at its mean velocity, less the sole-centre offset
+  (sway-free, but it leaves the stance a centimetre or two from the goal). The yaw is an
+  internal trunk yaw that follows the same saturated law each cycle;
+- over each sample interval ``d`` the error ``e = p_goal - p`` decays as the unsaturated
+  law ``p' = k_p e`` would (``e <- e exp(-k_p d)``), giving the mean velocity of the
+  interval, which is then scaled down, keeping its direction, so that its forward, backward
+  and lateral components in the previewed body frame stay below ``max_forward_speed``,
+  ``max_backward_speed`` and ``max_lateral_speed``; the yaw error likewise with ``k_yaw``
+  and ``max_turn_rate``;
+- the speed limits follow from the stepping region and the step period: a step may move the
+  body by at most the region's forward reach 0.09 m, backward 0.05 m, sideways
+  (0.18 - 0.10) / 2 = 0.04 m per step on average, and the yaw range allows
+  (25 + 15) deg per two steps; the limits are about 90 % of these per 0.8 s.
+
+Stopping: at the start of a step (both feet down) the robot stands (no stepping in place)
+once the stance, the mid-feet frame, is within ``stop_tolerance`` and ``stop_tolerance_yaw``
+of the goal and the capture point is inside the support hull shrunk by ``zmp_margin``.
+Standing, the QP keeps the ZMP in the hull of both soles, with a zero velocity reference and
+the ZMP centred between the soles. It walks again when the goal moves beyond
+``start_tolerance`` or ``start_tolerance_yaw``.
+
+Reference between solves: each successful solve restarts the reference from the measured
+COM position and velocity, with the acceleration ``zeta^2 (x - z)`` of the last applied ZMP
+(so that the ZMP is continuous); between solves the reference is the LIPM integrated with
+the planned jerk, and the commanded ZMP is its value at mid-cycle. A solve that fails
+(status not solved, error, non-finite) keeps the previous plan and is counted.
+
+Known limitations: no terminal (capture) constraint, as in the original: with the
+original 0.1 s re-planning a lateral push of ~0.02 m/s just before lift-off can leave the
+QP feasible yet the COM divergent (10 ms re-planning recovers); re-planning every 1 ms
+cycle currently falls on ``paper_a`` (5 ms and 10 ms walk); OSQP needs hundreds of
+iterations on this ill-conditioned QP (weights 1 / 1e-6 / 1e-5).
+
+Scaling from HRP-2 (digest: Herdt et al. 2010, jrl-walkgen) to the bundled robot
+---------------------------------------------------------------------------------
+- Time: the paper runs mighty with HRP-2's step period T = 0.8 s, so the time scale is
+  kept: sampling 0.1 s, N = 16 (1.6 s, two steps), 0.7 s single + 0.1 s double support.
+- Weights: with times kept and lengths scaled by one factor (COM height 0.26 / 0.814), all
+  three terms (velocity, ZMP, jerk) are quadratic in lengths, so their balance is unchanged:
+  alpha = 1, beta = 1e-6, gamma = 1e-5 as for HRP-2.
+- Stepping polygon: HRP-2's (-0.28, -0.2) ... (0.28, -0.2) m scaled by 0.26/0.814 = 0.32
+  would put the ankles 0.064 m apart laterally, less than mighty's 0.072 m sole width (its
+  feet are relatively wider), so the robot's own allowable region is used instead (0.10 to
+  0.18 m lateral, -0.05 to 0.09 m forward, see :mod:`robots.mighty`).
+- ZMP margin 5 mm (7 % of the sole width; jrl-walkgen keeps a few cm on HRP-2's 0.14 m).
+- Hip-yaw limits: the robot's relative foot yaw range (-15, +25) deg.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from controllers.base import LocomotionStage
+from controllers.com.zmp_stepping import min_acceleration_step
+from controllers.geometry import contains, halfplanes, is_convex_ccw, support_polygon
+from controllers.mpc.prediction import advance, prediction
+from controllers.mpc.qp import QpOutcome, check_solver, make_backend
+from controllers.params import ParameterError, param
+from controllers.registry import LOCOMOTION_STAGES
+from controllers.types import Command, Foot, Observation, Phase, Pose2, mid_pose, wrap_angle
+from robots import RobotDescription, Sole
+
+
+@dataclass(frozen=True)
+class HerdtMpcParams:
+    """Parameters of the ``herdt-mpc`` stage (origin of each default in the module doc)."""
+
+    sampling_period: float = param(0.1, "s", "MPC sampling period T (Herdt: 0.1 s)", gt=0.0)
+    horizon: int = param(16, "-", "number N of samples in the horizon (Herdt: 16)", ge=1)
+    single_support_time: float = param(0.7, "s", "single-support duration (Herdt: 0.7 s)", gt=0.0)
+    double_support_time: float = param(
+        0.1, "s", "double-support duration between steps (Herdt: 0.1 s)", gt=0.0
+    )
+    start_double_support_time: float = param(
+        0.3, "s", "double support before the first step after standing", gt=0.0
+    )
+    weight_velocity: float = param(1.0, "-", "alpha: COM velocity tracking weight (Herdt: 1)", ge=0.0)
+    velocity_window_steps: int = param(
+        2, "-", "window of the 'mean' velocity and of the body estimate, in steps (2: one gait period)", ge=1
+    )
+    body_estimate: str = param(
+        "stance",
+        "-",
+        "body position entering the velocity law: 'com' (sway-free COM) or 'stance'",
+        choices=("com", "stance"),
+    )
+    velocity_tracking: str = param(
+        "mean",
+        "-",
+        "velocity term: 'instant' COM velocity at each sample (the original) or its 'mean' over "
+        "the last step period",
+        choices=("mean", "instant"),
+    )
+    weight_zmp: float = param(1e-6, "-", "beta: ZMP centring weight (Herdt: 1e-6)", gt=0.0)
+    weight_jerk: float = param(1e-5, "-", "gamma: jerk weight (Herdt: 1e-5)", gt=0.0)
+    zmp_margin: float = param(0.005, "m", "the ZMP is kept this far inside the soles", ge=0.0)
+    step_region: tuple[tuple[float, float], ...] | None = param(
+        None,
+        "m",
+        "footstep polygon: left foot in the right foot's frame, convex, counter-clockwise "
+        "(mirrored for the right foot); default: the robot's",
+    )
+    step_yaw_range: tuple[float, float] | None = param(
+        None,
+        "deg",
+        "hip-yaw limits: left-foot yaw relative to the right foot [min, max]; default: the robot's",
+    )
+    freeze_time: float = param(0.1, "s", "the landing target is frozen this long before touchdown", ge=0.0)
+    replan_period: float = param(
+        0.1, "s", "time between QP solves (0.1 s in the original; the cycle for every cycle)", gt=0.0
+    )
+    min_first_interval: float = param(
+        0.01, "s", "shortest first sample interval (a closer grid point is skipped)", gt=0.0
+    )
+    solver: str = param(
+        "osqp", "-", "QP back-end: a qpsolvers name or casadi-PLUGIN (see controllers.mpc.qp)"
+    )
+    qp_eps: float = param(1e-5, "-", "OSQP / ProxQP absolute and relative tolerance", gt=0.0)
+    qp_max_iter: int = param(4000, "-", "OSQP iteration limit", ge=1)
+    position_gain: float = param(2.0, "1/s", "k_p of the velocity law v = k_p (p_goal - p_B)", gt=0.0)
+    yaw_gain: float = param(1.5, "1/s", "k_yaw of the turning law w = k_yaw (yaw_goal - yaw_B)", gt=0.0)
+    max_forward_speed: float = param(0.10, "m/s", "forward saturation of the reference", gt=0.0)
+    max_backward_speed: float = param(0.05, "m/s", "backward saturation of the reference", gt=0.0)
+    max_lateral_speed: float = param(0.045, "m/s", "lateral saturation of the reference", gt=0.0)
+    max_turn_rate: float = param(20.0, "deg/s", "turning-rate saturation of the reference", gt=0.0)
+    stop_tolerance: float = param(0.01, "m", "stand once the stance is this close to the goal", gt=0.0)
+    stop_tolerance_yaw: float = param(2.0, "deg", "and within this yaw", gt=0.0)
+    start_tolerance: float = param(0.02, "m", "walk again once the goal is this far from the stance", gt=0.0)
+    start_tolerance_yaw: float = param(3.0, "deg", "or this far in yaw", gt=0.0)
+    swing_height: float | None = param(
+        None, "m", "apex h of the swing profile h sin^2(pi u); default: the robot's", ge=0.0
+    )
+
+    def __post_init__(self) -> None:
+        check_solver(self.solver)
+        if not self.freeze_time < self.single_support_time:
+            raise ParameterError(
+                f"freeze_time = {self.freeze_time} s must be < "
+                f"single_support_time = {self.single_support_time} s"
+            )
+        if self.start_tolerance < self.stop_tolerance or self.start_tolerance_yaw < self.stop_tolerance_yaw:
+            raise ParameterError(
+                f"start_tolerance ({self.start_tolerance} m, {self.start_tolerance_yaw} deg) must be >= "
+                f"stop_tolerance ({self.stop_tolerance} m, {self.stop_tolerance_yaw} deg)"
+            )
+        if self.step_yaw_range is not None and not self.step_yaw_range[0] <= 0.0 <= self.step_yaw_range[1]:
+            raise ParameterError(f"step_yaw_range = {self.step_yaw_range}: must contain 0 deg")
+        if self.step_region is not None and not is_convex_ccw(self.step_region):
+            raise ParameterError(
+                f"step_region = {self.step_region}: must be a convex polygon, vertices counter-clockwise"
+            )
+
+
+# ---------------------------------------------------------------------------------------
+# The QP of one solve
+
+
+@dataclass(frozen=True)
+class FootRef:
+    """A sole in the QP: a known pose, or previewed footstep ``index`` (position unknown)."""
+
+    yaw: float  # [rad], fixed before the QP
+    pose: Pose2 | None = None  # known pose, or None for a decision variable
+    index: int = 0  # footstep number (1 = the current swing's landing) when unknown
+
+
+@dataclass(frozen=True)
+class SampleSupport:
+    """What holds the ZMP at one sample: one sole, or the hull of two known soles."""
+
+    foot: FootRef  # the sole (or, with a hull, the sole whose centre the ZMP is drawn to)
+    hull: tuple[tuple[float, float], ...] | None = None  # world polygon, CCW, when both known
+    centre: tuple[float, float] | None = None  # ZMP reference override (standing: mid-soles)
+
+
+@dataclass(frozen=True)
+class StepPreview:
+    """A previewed footstep: its number, landing foot, yaw and the foot it is relative to."""
+
+    index: int
+    foot: Foot
+    yaw: float
+    known: Pose2 | None  # frozen landing pose, or None for a decision variable
+
+
+@dataclass
+class HerdtQp:
+    """The matrices of one solve and what is needed to read and check its solution."""
+
+    P: np.ndarray
+    q: np.ndarray
+    G: np.ndarray
+    h: np.ndarray
+    intervals: tuple[float, ...]  # [s]
+    c_x: tuple[float, float, float]
+    c_y: tuple[float, float, float]
+    supports: tuple[SampleSupport, ...]
+    steps: tuple[StepPreview, ...]  # previewed footsteps in order (known ones included)
+    variables: tuple[int, ...]  # footstep numbers that are decision variables, in order
+    support_pose: Pose2 | None  # stance foot the first footstep is relative to
+    v_ref: np.ndarray  # (N, 2) [m/s]
+    zeta: float
+    x0: np.ndarray | None = None  # warm start
+
+    @property
+    def n_jerk(self) -> int:
+        """Number of samples N."""
+        return len(self.intervals)
+
+    def unpack(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[int, Pose2]]:
+        """Jerks along x and y [m/s^3] and every previewed footstep pose by number."""
+        n, m = self.n_jerk, len(self.variables)
+        ux, uy = x[:n], x[n + m : 2 * n + m]
+        fx, fy = x[n : n + m], x[2 * n + m :]
+        poses = {}
+        col = {index: i for i, index in enumerate(self.variables)}
+        for step in self.steps:
+            if step.known is not None:
+                poses[step.index] = step.known
+            elif step.index in col:
+                i = col[step.index]
+                poses[step.index] = Pose2(float(fx[i]), float(fy[i]), step.yaw)
+        return ux, uy, poses
+
+    def zmp(self, x: np.ndarray) -> np.ndarray:
+        """ZMP at the samples, (N, 2) [m]."""
+        pr = prediction(self.intervals, self.zeta)
+        ux, uy, _ = self.unpack(x)
+        return np.column_stack((pr.Pzs @ self.c_x + pr.Pzu @ ux, pr.Pzs @ self.c_y + pr.Pzu @ uy))
+
+
+def _sole_rows(yaw: float, sole: Sole, margin: float) -> tuple[np.ndarray, np.ndarray]:
+    """Unit normals (4, 2) and bounds of the shrunk sole rectangle, in the world orientation."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    normals = np.array([[c, s], [-c, -s], [-s, c], [s, -c]])
+    bounds = np.array(
+        [sole.x_max - margin, -(sole.x_min + margin), sole.y_max - margin, -(sole.y_min + margin)]
+    )
+    return normals, bounds
+
+
+def build_qp(
+    *,
+    intervals: tuple[float, ...],
+    sampling_period: float,
+    zeta: float,
+    c_x: tuple[float, float, float],
+    c_y: tuple[float, float, float],
+    supports: tuple[SampleSupport, ...],
+    steps: tuple[StepPreview, ...],
+    support_pose: Pose2 | None,
+    v_ref: np.ndarray,
+    sole: Sole,
+    sole_centre: tuple[float, float],
+    region: tuple[tuple[float, float], ...],
+    margin: float,
+    weights: tuple[float, float, float],
+    velocity_map: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+) -> HerdtQp:
+    """Assemble the QP of one solve (see the module docstring for the formulation).
+
+    Args:
+        intervals: the N sample intervals [s].
+        sampling_period: T [s], the unit of the per-sample weights.
+        zeta: LIPM natural frequency [1/s].
+        c_x: initial (x, xd, xdd) along x; ``c_y`` along y.
+        supports: what holds the ZMP at each sample.
+        steps: the previewed footsteps, in order.
+        support_pose: the stance foot the first footstep is relative to (None: no step).
+        v_ref: (N, 2) velocity reference at the samples [m/s].
+        sole: sole rectangle in the foot frame; ``sole_centre`` its centre there.
+        region: footstep polygon (left foot in the right foot's frame).
+        margin: ZMP margin [m].
+        weights: (alpha, beta, gamma).
+        velocity_map: ``(A, b_x, b_y)`` with the tracked velocity ``V = A U + b`` per axis
+            (see :func:`mean_velocity_map`); None tracks the instantaneous velocity.
+    """
+    alpha, beta, gamma = weights
+    n = len(intervals)
+    pr = prediction(intervals, zeta)
+    w = np.asarray(intervals) / sampling_period
+    used = sorted({s.foot.index for s in supports if s.foot.pose is None})
+    variables = tuple(used)
+    m = len(variables)
+    col = {index: i for i, index in enumerate(variables)}
+    nv = 2 * n + 2 * m
+    ox, oy = 0, n + m  # column offsets of U_x and U_y; F_x at n, F_y at 2n + m
+
+    # ZMP reference: known part r and selection E of the footstep variables
+    E = np.zeros((n, m))
+    r = np.zeros((n, 2))
+    cx0, cy0 = sole_centre
+    for j, s in enumerate(supports):
+        yaw = s.foot.yaw
+        off = (math.cos(yaw) * cx0 - math.sin(yaw) * cy0, math.sin(yaw) * cx0 + math.cos(yaw) * cy0)
+        if s.centre is not None:
+            r[j] = s.centre
+        elif s.foot.pose is not None:
+            r[j] = (s.foot.pose.x + off[0], s.foot.pose.y + off[1])
+        else:
+            E[j, col[s.foot.index]] = 1.0
+            r[j] = off
+
+    # cost: identical Hessian blocks for x and y
+    if velocity_map is None:
+        Av, bvx, bvy = pr.Pvu, pr.Pvs @ np.asarray(c_x), pr.Pvs @ np.asarray(c_y)
+    else:
+        Av, bvx, bvy = velocity_map
+    Wv = w[:, None]
+    H_uu = alpha * Av.T @ (Wv * Av) + beta * pr.Pzu.T @ (Wv * pr.Pzu) + gamma * np.diag(w)
+    H_uf = -beta * pr.Pzu.T @ (Wv * E)
+    H_ff = beta * E.T @ (Wv * E)
+    block = np.block([[H_uu, H_uf], [H_uf.T, H_ff]])
+    P = np.zeros((nv, nv))
+    P[: n + m, : n + m] = block
+    P[n + m :, n + m :] = block
+    q = np.zeros(nv)
+    for axis, c, off, bv in ((0, c_x, ox, bvx), (1, c_y, oy, bvy)):
+        dv = bv - v_ref[:, axis]
+        dz = pr.Pzs @ np.asarray(c) - r[:, axis]
+        q[off : off + n] = alpha * Av.T @ (w * dv) + beta * pr.Pzu.T @ (w * dz)
+        q[off + n : off + n + m] = -beta * E.T @ (w * dz)
+
+    # ZMP constraints
+    rows: list[np.ndarray] = []
+    rhs: list[np.ndarray] = []
+    zs_x = pr.Pzs @ np.asarray(c_x)
+    zs_y = pr.Pzs @ np.asarray(c_y)
+    for j, s in enumerate(supports):
+        if s.hull is not None:
+            hp = np.array(halfplanes(s.hull))
+            normals, bounds = hp[:, :2], hp[:, 2] - margin
+        else:
+            normals, bounds = _sole_rows(s.foot.yaw, sole, margin)
+            if s.foot.pose is not None:
+                bounds = bounds + normals @ np.array([s.foot.pose.x, s.foot.pose.y])
+        k = len(bounds)
+        block_rows = np.zeros((k, nv))
+        block_rows[:, ox : ox + n] = normals[:, :1] * pr.Pzu[j]
+        block_rows[:, oy : oy + n] = normals[:, 1:] * pr.Pzu[j]
+        if s.hull is None and s.foot.pose is None:
+            i = col[s.foot.index]
+            block_rows[:, n + i] = -normals[:, 0]
+            block_rows[:, 2 * n + m + i] = -normals[:, 1]
+        rows.append(block_rows)
+        rhs.append(bounds - normals[:, 0] * zs_x[j] - normals[:, 1] * zs_y[j])
+
+    # footstep constraints, each relative to the previous foot
+    hp = np.array(halfplanes(tuple(tuple(v) for v in region)))
+    prev_pose, prev_yaw, prev_index = support_pose, None if support_pose is None else support_pose.yaw, 0
+    for step in steps:
+        if step.index not in col and step.known is None:
+            break
+        if step.known is None:
+            side = step.foot.side
+            c, s_ = math.cos(prev_yaw), math.sin(prev_yaw)
+            cdx = hp[:, 0] * c - hp[:, 1] * side * s_
+            cdy = hp[:, 0] * s_ + hp[:, 1] * side * c
+            block_rows = np.zeros((len(hp), nv))
+            i = col[step.index]
+            block_rows[:, n + i] = cdx
+            block_rows[:, 2 * n + m + i] = cdy
+            bound = hp[:, 2].copy()
+            if prev_pose is not None:
+                bound += cdx * prev_pose.x + cdy * prev_pose.y
+            else:
+                ip = col[prev_index]
+                block_rows[:, n + ip] = -cdx
+                block_rows[:, 2 * n + m + ip] = -cdy
+            rows.append(block_rows)
+            rhs.append(bound)
+        prev_pose, prev_yaw, prev_index = step.known, step.yaw, step.index
+    G = np.vstack(rows) if rows else np.zeros((0, nv))
+    h = np.concatenate(rhs) if rhs else np.zeros(0)
+    return HerdtQp(
+        P=P, q=q, G=G, h=h, intervals=intervals, c_x=c_x, c_y=c_y, supports=supports, steps=steps,
+        variables=variables, support_pose=support_pose, v_ref=v_ref, zeta=zeta,
+    )  # fmt: skip
+
+
+def mean_velocity_map(
+    intervals: tuple[float, ...],
+    zeta: float,
+    c_x: tuple[float, float, float],
+    c_y: tuple[float, float, float],
+    window: float,
+    past: Any,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The COM's mean velocity over the ``window`` [s] before each sample, ``V = A U + b``.
+
+    Args:
+        intervals: the N sample intervals [s].
+        zeta: LIPM natural frequency [1/s].
+        c_x: initial state along x; ``c_y`` along y.
+        window: averaging window, one step period [s].
+        past: callable ``past(t) -> (x, y)``, the COM position ``t <= 0`` s from now.
+
+    Returns:
+        ``(A, b_x, b_y)``: the mean velocity at sample j is ``A[j] U + b[j]`` per axis.
+    """
+    pr = prediction(intervals, zeta)
+    n = len(intervals)
+    times = np.concatenate(([0.0], np.cumsum(intervals)))
+    cx, cy = np.asarray(c_x), np.asarray(c_y)
+    # position rows at t = 0 and at the samples: X(t_i) = rows[i] U + (sx[i], sy[i])
+    rows = np.vstack((np.zeros(n), pr.Ppu))
+    sx = np.concatenate(([cx[0]], pr.Pps @ cx))
+    sy = np.concatenate(([cy[0]], pr.Pps @ cy))
+    A = np.zeros((n, n))
+    bx = np.zeros(n)
+    by = np.zeros(n)
+    for j in range(n):
+        t_back = times[j + 1] - window
+        if t_back <= 1e-9:
+            back_row = np.zeros(n)
+            back_x, back_y = past(t_back)
+        else:
+            i = int(np.searchsorted(times, t_back - 1e-9))
+            if abs(times[i] - t_back) < 1e-9:
+                back_row, back_x, back_y = rows[i], sx[i], sy[i]
+            else:  # between samples i - 1 and i: linear interpolation
+                u = (t_back - times[i - 1]) / (times[i] - times[i - 1])
+                back_row = (1.0 - u) * rows[i - 1] + u * rows[i]
+                back_x = (1.0 - u) * sx[i - 1] + u * sx[i]
+                back_y = (1.0 - u) * sy[i - 1] + u * sy[i]
+        A[j] = (pr.Ppu[j] - back_row) / window
+        bx[j] = (sx[j + 1] - back_x) / window
+        by[j] = (sy[j + 1] - back_y) / window
+    return A, bx, by
+
+
+# ---------------------------------------------------------------------------------------
+# Velocity and yaw references
+
+
+def saturate_body(
+    vx: float, vy: float, yaw: float, fwd: float, back: float, lat: float
+) -> tuple[float, float]:
+    """Scale (vx, vy) down, keeping its direction, to the speed limits of the body frame ``yaw``."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    f, l = c * vx + s * vy, -s * vx + c * vy
+    scale = 1.0
+    limit = fwd if f > 0.0 else back
+    if abs(f) > limit:
+        scale = limit / abs(f)
+    if abs(l) > lat:
+        scale = min(scale, lat / abs(l))
+    return vx * scale, vy * scale
+
+
+@dataclass(frozen=True)
+class Reference:
+    """The previewed body path: velocity at each sample interval and yaw at each sample."""
+
+    v: np.ndarray  # (N, 2) [m/s]
+    yaw: np.ndarray  # (N + 1,) [rad], at t0 and the N samples
+    times: np.ndarray  # (N + 1,) [s] from t0
+
+
+def preview_reference(body: Pose2, goal: Pose2, intervals: tuple[float, ...], p: HerdtMpcParams) -> Reference:
+    """The saturated goal law previewed over the sample intervals (module docstring)."""
+    n = len(intervals)
+    v = np.zeros((n, 2))
+    yaws = np.zeros(n + 1)
+    times = np.zeros(n + 1)
+    x, y, yaw = body.x, body.y, body.yaw
+    yaws[0] = yaw
+    goal_yaw = yaw + wrap_angle(goal.yaw - yaw)
+    w_max = math.radians(p.max_turn_rate)
+    t = 0.0
+    for j, d in enumerate(intervals):
+        decay = 1.0 - math.exp(-p.position_gain * d)
+        vx, vy = (goal.x - x) * decay / d, (goal.y - y) * decay / d
+        vx, vy = saturate_body(vx, vy, yaw, p.max_forward_speed, p.max_backward_speed, p.max_lateral_speed)
+        w = (goal_yaw - yaw) * (1.0 - math.exp(-p.yaw_gain * d)) / d
+        w = max(-w_max, min(w_max, w))
+        x, y, yaw = x + vx * d, y + vy * d, yaw + w * d
+        t += d
+        v[j] = (vx, vy)
+        yaws[j + 1] = yaw
+        times[j + 1] = t
+    return Reference(v, yaws, times)
+
+
+# ---------------------------------------------------------------------------------------
+# The stage
+
+
+@dataclass
+class _Plan:
+    """A solved plan: jerks on absolute cycle boundaries and the footsteps by number."""
+
+    boundaries: list[int]  # absolute cycle index of each sample
+    ux: np.ndarray
+    uy: np.ndarray
+    footsteps: dict[int, Pose2]  # absolute footstep number -> pose
+    x: np.ndarray  # the QP solution, for warm starts
+    variables: tuple[int, ...]  # absolute footstep numbers of the variables
+    n: int
+
+    def jerk(self, k: int) -> tuple[float, float]:
+        """Planned jerk over cycle ``k`` (0 after the horizon)."""
+        j = bisect.bisect_right(self.boundaries, k)
+        if j >= len(self.boundaries):
+            return 0.0, 0.0
+        return float(self.ux[j]), float(self.uy[j])
+
+
+@dataclass
+class _Stats:
+    solves: int = 0
+    failures: int = 0
+    failure_statuses: dict[str, int] = field(default_factory=dict)
+    failure_log: list[dict[str, Any]] = field(default_factory=list)
+    iterations: list[int] = field(default_factory=list)
+    solve_us: list[float] = field(default_factory=list)
+    touchdowns: int = 0
+    stops: int = 0
+    starts: int = 0
+    frozen_targets: int = 0
+
+
+class _History:
+    """The last ``size`` measured COM positions (one per cycle), with their running sum."""
+
+    def __init__(self, size: int) -> None:
+        self.size = size
+        self._xy = np.zeros((size, 2))
+        self._i = 0  # index of the newest entry
+        self._sum = np.zeros(2)
+
+    def fill(self, xy: tuple[float, float]) -> None:
+        """Reset to a robot that stood still at ``xy``."""
+        self._xy[:] = xy
+        self._sum = self._xy.sum(axis=0)
+        self._i = 0
+
+    def append(self, xy: tuple[float, float]) -> None:
+        """Record this cycle's position, dropping the oldest."""
+        self._i = (self._i + 1) % self.size
+        self._sum += np.subtract(xy, self._xy[self._i])
+        self._xy[self._i] = xy
+
+    def back(self, cycles: int) -> tuple[float, float]:
+        """Position ``cycles`` cycles ago (the oldest kept beyond the window)."""
+        row = self._xy[(self._i - min(cycles, self.size - 1)) % self.size]
+        return float(row[0]), float(row[1])
+
+    def mean(self) -> tuple[float, float]:
+        """Mean position over the window."""
+        return float(self._sum[0] / self.size), float(self._sum[1] / self.size)
+
+
+WALK, STAND = "walk", "stand"
+
+
+@LOCOMOTION_STAGES.register("herdt-mpc")
+class HerdtMpc(LocomotionStage):
+    """Herdt et al. 2010 MPC: jerk LIPM, previewed footsteps as variables, velocity from the goal."""
+
+    Params = HerdtMpcParams
+    summary = "Herdt et al. 2010 MPC with automatic footstep placement (QP per solve, qpsolvers/CasADi)"
+
+    def __init__(self, params: HerdtMpcParams, robot: RobotDescription, dt: float) -> None:
+        super().__init__(params, robot, dt)
+        p = params
+        self.zeta = robot.zeta
+        self.sole = robot.sole
+        self.sole_centre = (
+            0.5 * (robot.sole.x_min + robot.sole.x_max),
+            0.5 * (robot.sole.y_min + robot.sole.y_max),
+        )
+        self.region = p.step_region if p.step_region is not None else robot.step_region
+        self.yaw_range = (
+            tuple(math.radians(a) for a in p.step_yaw_range)
+            if p.step_yaw_range is not None
+            else robot.step_yaw_range
+        )
+        self.swing_height = robot.swing_height if p.swing_height is None else p.swing_height
+        cycles = {}
+        for name in (
+            "sampling_period", "single_support_time", "double_support_time", "start_double_support_time",
+            "replan_period", "min_first_interval",
+        ):  # fmt: skip
+            value = getattr(p, name)
+            count = int(round(value / dt))
+            if count < 1:
+                raise ParameterError(f"locomotion.{name} = {value} s: must be at least one cycle ({dt} s)")
+            cycles[name] = count
+        self.k_T = cycles["sampling_period"]
+        self.k_ss = cycles["single_support_time"]
+        self.k_ds = cycles["double_support_time"]
+        self.k_start = cycles["start_double_support_time"]
+        self.k_replan = cycles["replan_period"]
+        self.k_first = cycles["min_first_interval"]
+        self.k_freeze = int(round(p.freeze_time / dt))
+        self.backend = make_backend(p.solver, p.qp_eps, p.qp_max_iter)
+        self.sub_timings_ns = {"qp": 0, "qp_build": 0}
+        self._reset_state()
+
+    # -- bookkeeping -------------------------------------------------------------------
+
+    def _reset_state(self) -> None:
+        self._mode = STAND
+        self._origin = 0  # cycle index where the current step (or standing) began
+        self._ds_cycles = self.k_ds
+        self._swing = Foot.LEFT
+        self._support_pose: Pose2 | None = None
+        self._swing_pose0: Pose2 | None = None  # swing foot before lift-off
+        self._target: Pose2 | None = None
+        self._frozen = False
+        self._swing_state = [0.0] * 6
+        self._plan: _Plan | None = None
+        self._last_solve: int | None = None
+        self._force_solve = True
+        self._cx = (0.0, 0.0, 0.0)
+        self._cy = (0.0, 0.0, 0.0)
+        self._last_zmp: tuple[float, float] | None = None
+        self._history = _History(self.params.velocity_window_steps * (self.k_ds + self.k_ss) + 1)
+        self._trunk_yaw = 0.0
+        self._stats = _Stats()
+
+    def reset(self, obs: Observation) -> None:
+        self._reset_state()
+        k = self._cycle(obs)
+        self._origin = k
+        self._init_reference(obs)
+        self._history.fill(obs.p_world_com[:2])
+        self._trunk_yaw = obs.T_world_body.yaw
+
+    def _past(self, t: float) -> tuple[float, float]:
+        """Measured COM position ``t <= 0`` s from now (the oldest one kept before that)."""
+        return self._history.back(int(round(-t / self.dt)))
+
+    def stats(self) -> dict[str, Any]:
+        st = self._stats
+        solves = st.solves
+        return {
+            "qp_solver": self.backend.name,
+            "qp_solves": solves,
+            "qp_failures": st.failures,
+            "qp_failure_statuses": dict(st.failure_statuses),
+            "qp_failure_log": list(st.failure_log),
+            "qp_iterations_median": float(np.median(st.iterations)) if st.iterations else None,
+            "qp_solve_us_median": round(float(np.median(st.solve_us)), 2) if st.solve_us else None,
+            "qp_solve_us_max": round(float(np.max(st.solve_us)), 2) if st.solve_us else None,
+            "touchdowns": st.touchdowns,
+            "stops": st.stops,
+            "starts": st.starts,
+            "frozen_targets": st.frozen_targets,
+        }
+
+    def _cycle(self, obs: Observation) -> int:
+        return int(round(obs.t / self.dt))
+
+    def _init_reference(self, obs: Observation) -> None:
+        x, y, _ = obs.p_world_com
+        vx, vy, _ = obs.v_world_com
+        zmp = obs.p_world_zmp or self._last_zmp or (x, y)
+        z2 = self.zeta * self.zeta
+        self._cx = (x, vx, z2 * (x - zmp[0]))
+        self._cy = (y, vy, z2 * (y - zmp[1]))
+
+    def sole_centre_world(self, pose: Pose2) -> tuple[float, float]:
+        """World position of the sole centre of a foot at ``pose``."""
+        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+        cx, cy = self.sole_centre
+        return pose.x + c * cx - s * cy, pose.y + s * cx + c * cy
+
+    def body_estimate(self, obs: Observation) -> Pose2:
+        """Body pose for the velocity law (module docstring): sway-free COM estimate, trunk yaw.
+
+        The position is the COM averaged over the window (one gait period: the lateral sway
+        averages out) advanced by half the window at the window's mean velocity, less the
+        sole-centre offset; the yaw is the previewed trunk yaw.
+        """
+        yaw = self._trunk_yaw
+        if self.params.body_estimate == "stance":
+            if self._mode == WALK and self._target is not None:
+                stance = mid_pose(self._support_pose, self._target)
+            else:
+                stance = obs.T_world_body
+            return Pose2(stance.x, stance.y, yaw)
+        cx = self.sole_centre[0]
+        mx, my = self._history.mean()
+        bx, by = self._history.back(self._history.size - 1)
+        x, y, _ = obs.p_world_com
+        ex, ey = mx + 0.5 * (x - bx), my + 0.5 * (y - by)
+        return Pose2(ex - math.cos(yaw) * cx, ey - math.sin(yaw) * cx, yaw)
+
+    def _advance_trunk_yaw(self, obs: Observation, goal: Pose2) -> None:
+        """The trunk yaw follows the turning law while walking, the stance while standing."""
+        if self._mode == STAND:
+            self._trunk_yaw = obs.T_world_body.yaw
+            return
+        p = self.params
+        w = p.yaw_gain * wrap_angle(goal.yaw - self._trunk_yaw)
+        w_max = math.radians(p.max_turn_rate)
+        self._trunk_yaw += max(-w_max, min(w_max, w)) * self.dt
+
+    def _step_cycles(self, i: int) -> tuple[int, int]:
+        """(double-support, whole) length in cycles of step ``i`` from the current one."""
+        ds = self._ds_cycles if i == 0 else self.k_ds
+        return ds, ds + self.k_ss
+
+    @property
+    def _touchdown_cycle(self) -> int:
+        return self._origin + self._ds_cycles + self.k_ss
+
+    # -- modes -------------------------------------------------------------------------
+
+    def _stance_error(self, obs: Observation, goal: Pose2) -> tuple[float, float]:
+        return obs.T_world_body.distance(goal)
+
+    def _choose_first_swing(self, obs: Observation, goal: Pose2) -> Foot:
+        body = self.body_estimate(obs)
+        lx, ly = body.inverse_apply(goal.x, goal.y)
+        p = self.params
+        lateral = max(-1.0, min(1.0, p.position_gain * ly / p.max_lateral_speed))
+        turn = max(
+            -1.0, min(1.0, p.yaw_gain * wrap_angle(goal.yaw - body.yaw) / math.radians(p.max_turn_rate))
+        )
+        return Foot.RIGHT if lateral + turn < 0.0 else Foot.LEFT
+
+    def _start_walking(self, obs: Observation, goal: Pose2, k: int) -> None:
+        self._mode = WALK
+        self._origin = k
+        self._ds_cycles = self.k_start
+        self._swing = self._choose_first_swing(obs, goal)
+        self._support_pose = obs.foot(self._swing.other)
+        self._swing_pose0 = obs.foot(self._swing)
+        self._target = None
+        self._frozen = False
+        self._force_solve = True
+        self._stats.starts += 1
+
+    def _new_step(self, obs: Observation, k: int) -> None:
+        """Set up the step that starts at cycle ``k`` after a touchdown."""
+        self._origin = k
+        self._ds_cycles = self.k_ds
+        self._swing = self._swing.other
+        self._support_pose = obs.foot(self._swing.other)
+        self._swing_pose0 = obs.foot(self._swing)
+        number = self._stats.touchdowns + 1
+        self._target = self._plan.footsteps.get(number) if self._plan is not None else None
+        self._frozen = False
+
+    def _may_stop(self, obs: Observation, goal: Pose2) -> bool:
+        err_m, err_yaw = self._stance_error(obs, goal)
+        if err_m > self.params.stop_tolerance or err_yaw > math.radians(self.params.stop_tolerance_yaw):
+            return False
+        x, y, _ = obs.p_world_com
+        vx, vy, _ = obs.v_world_com
+        hull = support_polygon(obs.T_world_left, obs.T_world_right, self.sole)
+        return contains(hull, x + vx / self.zeta, y + vy / self.zeta, self.params.zmp_margin)
+
+    # -- the QP of one solve -------------------------------------------------------------
+
+    def _grid(self, k: int) -> list[int]:
+        """Absolute cycle indices of the N samples after cycle ``k``."""
+        rel = k - self._origin
+        first = (rel // self.k_T + 1) * self.k_T
+        while first - rel < self.k_first:
+            first += self.k_T
+        return [self._origin + first + j * self.k_T for j in range(self.params.horizon)]
+
+    def _foot_yaws(self, ref: Reference, grid: list[int], k: int) -> list[StepPreview]:
+        """Previewed footsteps landing within the horizon, with their yaws (before the QP)."""
+        lo, hi = self.yaw_range
+        steps: list[StepPreview] = []
+        prev_yaw = self._support_pose.yaw
+        foot = self._swing
+        origin = self._origin
+        i = 0
+        end = grid[-1]
+        number = self._stats.touchdowns + 1
+        while True:
+            _, length = self._step_cycles(i)
+            touchdown = origin + length
+            if touchdown >= end:
+                break
+            t = (touchdown - k) * self.dt
+            yaw_ref = float(np.interp(t, ref.times, ref.yaw))
+            rel = wrap_angle(yaw_ref - prev_yaw) * foot.side
+            rel = min(max(rel, lo), hi)
+            yaw = prev_yaw + foot.side * rel
+            known = None
+            if i == 0 and self._frozen and self._target is not None:
+                known = self._target
+                yaw = known.yaw
+            steps.append(StepPreview(number + i, foot, yaw, known))
+            prev_yaw = yaw
+            foot = foot.other
+            origin = touchdown
+            i += 1
+        return steps
+
+    def _supports(self, grid: list[int], steps: list[StepPreview], obs: Observation) -> list[SampleSupport]:
+        """What holds the ZMP at each walking sample (module docstring)."""
+        supports = []
+        starts = [self._origin]
+        ds_list = []
+        for i in range(len(steps) + 1):
+            ds, length = self._step_cycles(i)
+            ds_list.append(ds)
+            starts.append(starts[-1] + length)
+        support_ref = FootRef(self._support_pose.yaw, pose=self._support_pose)
+        refs = [support_ref]
+        for step in steps:
+            refs.append(FootRef(step.yaw, pose=step.known, index=step.index))
+        hull_now = None
+        for s in grid:
+            i = bisect.bisect_right(starts, s) - 1
+            i = min(i, len(refs) - 1)
+            tau = s - starts[i]
+            if tau == 0 and i >= 1:
+                supports.append(SampleSupport(refs[i - 1]))
+            elif tau < ds_list[i] and i == 0:
+                if hull_now is None:
+                    hull_now = support_polygon(self._support_pose, obs.foot(self._swing), self.sole)
+                supports.append(SampleSupport(refs[0], hull=hull_now))
+            else:
+                supports.append(SampleSupport(refs[i]))
+        return supports
+
+    def _build(self, obs: Observation, goal: Pose2, k: int) -> tuple[HerdtQp, list[int]]:
+        p = self.params
+        grid = self._grid(k)
+        intervals = tuple((b - a) * self.dt for a, b in zip([k, *grid[:-1]], grid, strict=True))
+        body = self.body_estimate(obs)
+        x, y, _ = obs.p_world_com
+        vx, vy, _ = obs.v_world_com
+        zmp = obs.p_world_zmp or self._last_zmp or (x, y)
+        z2 = self.zeta * self.zeta
+        c_x = (x, vx, z2 * (x - zmp[0]))
+        c_y = (y, vy, z2 * (y - zmp[1]))
+        if self._mode == STAND:
+            ref_v = np.zeros((len(grid), 2))
+            hull = support_polygon(obs.T_world_left, obs.T_world_right, self.sole)
+            lc = self.sole_centre_world(obs.T_world_left)
+            rc = self.sole_centre_world(obs.T_world_right)
+            centre = (0.5 * (lc[0] + rc[0]), 0.5 * (lc[1] + rc[1]))
+            foot = FootRef(obs.T_world_left.yaw, pose=obs.T_world_left)
+            supports = [SampleSupport(foot, hull=hull, centre=centre)] * len(grid)
+            steps: list[StepPreview] = []
+            support_pose = None
+        else:
+            ref = preview_reference(body, goal, intervals, p)
+            ref_v = ref.v
+            steps = self._foot_yaws(ref, grid, k)
+            supports = self._supports(grid, steps, obs)
+            support_pose = self._support_pose
+        velocity_map = None
+        if self._mode == WALK and p.velocity_tracking == "mean":
+            window = p.velocity_window_steps * (self.k_ds + self.k_ss) * self.dt
+            velocity_map = mean_velocity_map(intervals, self.zeta, c_x, c_y, window, self._past)
+        qp = build_qp(
+            velocity_map=velocity_map,
+            intervals=intervals,
+            sampling_period=p.sampling_period,
+            zeta=self.zeta,
+            c_x=c_x,
+            c_y=c_y,
+            supports=tuple(supports),
+            steps=tuple(steps),
+            support_pose=support_pose,
+            v_ref=ref_v,
+            sole=self.sole,
+            sole_centre=self.sole_centre,
+            region=self.region,
+            margin=p.zmp_margin,
+            weights=(p.weight_velocity, p.weight_zmp, p.weight_jerk),
+        )
+        qp.x0 = self._warm_start(qp, grid, k)
+        return qp, grid
+
+    def problem(self, obs: Observation, goal: Pose2) -> HerdtQp:
+        """The QP a solve would build in this state for ``obs`` (the stage is left unchanged)."""
+        qp, _ = self._build(obs, goal, self._cycle(obs))
+        return qp
+
+    def _warm_start(self, qp: HerdtQp, grid: list[int], k: int) -> np.ndarray | None:
+        """The previous plan resampled on the new grid (jerks) and by footstep number."""
+        plan = self._plan
+        if plan is None:
+            return None
+        n, m = qp.n_jerk, len(qp.variables)
+        x0 = np.zeros(2 * n + 2 * m)
+        for j, b in enumerate(grid):
+            mid = (grid[j - 1] if j else k) + b
+            x0[j], x0[n + m + j] = plan.jerk(mid // 2)
+        for i, number in enumerate(qp.variables):
+            pose = plan.footsteps.get(number)
+            if pose is None:
+                pose = self._support_pose
+            x0[n + i], x0[2 * n + m + i] = pose.x, pose.y
+        return x0
+
+    def _solve(self, obs: Observation, goal: Pose2, k: int) -> None:
+        clock = time.perf_counter_ns
+        t0 = clock()
+        qp, grid = self._build(obs, goal, k)
+        t1 = clock()
+        outcome: QpOutcome = self.backend.solve(qp.P, qp.q, qp.G, qp.h, qp.x0)
+        self.sub_timings_ns["qp_build"] = t1 - t0
+        self.sub_timings_ns["qp"] = outcome.solve_time_ns
+        st = self._stats
+        st.solves += 1
+        st.solve_us.append(outcome.solve_time_ns / 1e3)
+        if outcome.iterations >= 0:
+            st.iterations.append(outcome.iterations)
+        self._last_solve = k
+        self._force_solve = False
+        if not outcome.found:
+            st.failures += 1
+            st.failure_statuses[outcome.status] = st.failure_statuses.get(outcome.status, 0) + 1
+            if len(st.failure_log) < 20:
+                st.failure_log.append({
+                    "t_s": round(obs.t, 6), "status": outcome.status, "iterations": outcome.iterations,
+                    "time_us": round(outcome.solve_time_ns / 1e3, 2),
+                })  # fmt: skip
+            return
+        ux, uy, poses = qp.unpack(outcome.x)
+        self._plan = _Plan(grid, ux.copy(), uy.copy(), poses, outcome.x, qp.variables, qp.n_jerk)
+        self._init_reference(obs)
+        if self._mode == WALK and not self._frozen:
+            target = poses.get(self._stats.touchdowns + 1)
+            if target is not None:
+                self._target = target
+
+    # -- the cycle -----------------------------------------------------------------------
+
+    def step(self, obs: Observation, goal: Pose2) -> Command:
+        p = self.params
+        k = self._cycle(obs)
+        self._history.append(obs.p_world_com[:2])
+        self._advance_trunk_yaw(obs, goal)
+        self.sub_timings_ns["qp"] = 0
+        self.sub_timings_ns["qp_build"] = 0
+        st = self._stats
+        if (
+            self._mode == WALK
+            and k == self._origin
+            and self._ds_cycles == self.k_ds
+            and self._may_stop(obs, goal)
+        ):
+            self._mode = STAND
+            self._origin = k
+            self._force_solve = True
+            self._target = None
+            st.stops += 1
+        elif self._mode == STAND:
+            err_m, err_yaw = self._stance_error(obs, goal)
+            if err_m > p.start_tolerance or err_yaw > math.radians(p.start_tolerance_yaw):
+                self._start_walking(obs, goal, k)
+        walking = self._mode == WALK
+        k_td = self._touchdown_cycle
+        if walking and not self._frozen and k_td - k <= self.k_freeze and self._target is not None:
+            self._frozen = True
+            st.frozen_targets += 1
+        if self._force_solve or self._last_solve is None or k - self._last_solve >= self.k_replan:
+            self._solve(obs, goal, k)
+
+        # reference: the LIPM integrated with the planned jerk, ZMP at mid-cycle
+        h = self.dt
+        jx, jy = self._plan.jerk(k) if self._plan is not None else (0.0, 0.0)
+        inv = 1.0 / (self.zeta * self.zeta)
+        mx, my = advance(self._cx, jx, 0.5 * h), advance(self._cy, jy, 0.5 * h)
+        zmp = (mx[0] - inv * mx[2], my[0] - inv * my[2])
+        self._cx, self._cy = advance(self._cx, jx, h), advance(self._cy, jy, h)
+        self._last_zmp = zmp
+
+        T_world_left, T_world_right = obs.T_world_left, obs.T_world_right
+        z_left = z_right = 0.0
+        phase = Phase.DOUBLE
+        touchdown = False
+        swing: Foot | None = None
+        target: Pose2 | None = None
+        time_left: float | None = None
+        if walking:
+            swing = self._swing
+            target = self._target
+            time_left = (k_td - k) * h
+            tau = k - self._origin
+            if tau >= self._ds_cycles and target is not None:
+                if tau == self._ds_cycles:
+                    pose = obs.foot(swing)
+                    self._swing_state = [pose.x, pose.y, pose.yaw, 0.0, 0.0, 0.0]
+                pose, z, touchdown = self._swing_motion(target, k, time_left)
+                if swing is Foot.LEFT:
+                    T_world_left, z_left = pose, z
+                else:
+                    T_world_right, z_right = pose, z
+                phase = Phase.single(swing.other)
+            elif tau >= self._ds_cycles:
+                # no target yet (every solve so far failed): hold the double support
+                self._origin += 1
+        command = Command(
+            phase=phase,
+            p_world_com=(self._cx[0], self._cy[0], self.robot.com_height),
+            v_world_com=(self._cx[1], self._cy[1], 0.0),
+            p_world_zmp=zmp,
+            T_world_left=T_world_left,
+            T_world_right=T_world_right,
+            z_left=z_left,
+            z_right=z_right,
+            swing=swing,
+            T_world_target=target,
+            time_to_touchdown=time_left,
+            touchdown=touchdown,
+        )
+        if touchdown:
+            st.touchdowns += 1
+            landed = Observation(
+                t=obs.t + h, p_world_com=obs.p_world_com, v_world_com=obs.v_world_com,
+                T_world_left=T_world_left, T_world_right=T_world_right, z_left=0.0, z_right=0.0,
+                contact_left=True, contact_right=True,
+            )  # fmt: skip
+            self._new_step(landed, k + 1)
+        return command
+
+    def _swing_motion(self, target: Pose2, k: int, time_left: float) -> tuple[Pose2, float, bool]:
+        """Advance the swing foot one cycle along (16); returns its pose, height, touchdown flag."""
+        st = self._swing_state
+        h = self.dt
+        x, vx = min_acceleration_step(st[0], st[3], target.x, time_left, h)
+        y, vy = min_acceleration_step(st[1], st[4], target.y, time_left, h)
+        yaw_goal = st[2] + wrap_angle(target.yaw - st[2])
+        yaw, vyaw = min_acceleration_step(st[2], st[5], yaw_goal, time_left, h)
+        self._swing_state = [x, y, yaw, vx, vy, vyaw]
+        touchdown = time_left <= h + 1e-9
+        u = min(max((k + 1 - self._origin - self._ds_cycles) / self.k_ss, 0.0), 1.0)
+        z = 0.0 if touchdown else self.swing_height * math.sin(math.pi * u) ** 2
+        return Pose2(x, y, yaw), z, touchdown

@@ -1,0 +1,271 @@
+"""QP back-ends behind one call: qpsolvers' solvers and CasADi's ``conic`` plugins.
+
+A problem is ``min 1/2 x' P x + q' x  s.t.  G x <= h`` with dense numpy matrices (the MPC
+builds it once per solve). :func:`make_backend` turns a solver name into a backend:
+
+- a qpsolvers solver name (``osqp``, ``daqp``, ``proxqp``, ``clarabel``, ``quadprog``) is
+  solved through ``qpsolvers.solve_problem``; OSQP and Clarabel get CSC matrices, the
+  others dense ones. The initial guess is passed as ``initvals`` (a warm start for OSQP
+  and ProxQP; DAQP, quadprog and Clarabel ignore it);
+- ``casadi-PLUGIN`` (``casadi-osqp``, ``casadi-qpoases``, ...) solves the same matrices
+  through ``casadi.conic``. A conic object needs its sparsity up front, so one is built and
+  cached per problem shape (dense patterns); ``x0`` and the previous multipliers warm-start
+  it.
+
+Every solve returns a :class:`QpOutcome` (found, status, iterations, time); a solver that
+raises or reports failure gives ``found=False`` with the reason, never an exception.
+An unknown or uninstalled name is a :class:`~controllers.params.ParameterError` listing the
+installed ones.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib.util
+import os
+import sys
+import time
+import warnings
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+
+from controllers.params import ParameterError
+
+QPSOLVERS_NAMES = ("osqp", "daqp", "proxqp", "clarabel", "quadprog")
+"""qpsolvers back-ends this module supports (when installed)."""
+CASADI_PLUGINS = ("osqp", "qpoases", "proxqp", "daqp", "highs", "qrqp")
+"""CasADi conic plugins this module supports (when CasADi has them)."""
+_SPARSE_INPUT = frozenset({"osqp", "clarabel"})
+
+
+@dataclass(frozen=True)
+class QpOutcome:
+    """What one solve produced."""
+
+    found: bool
+    status: str
+    iterations: int  # -1 when the solver does not say
+    solve_time_ns: int  # wall time of the solver call, conversion included
+    x: np.ndarray | None
+
+
+@lru_cache(maxsize=1)
+def available_solvers() -> tuple[str, ...]:
+    """Installed solver names: qpsolvers ones, then ``casadi-PLUGIN`` ones."""
+    names: list[str] = []
+    if importlib.util.find_spec("qpsolvers") is not None:
+        import qpsolvers
+
+        names += [n for n in QPSOLVERS_NAMES if n in qpsolvers.available_solvers]
+    if importlib.util.find_spec("casadi") is not None:
+        import casadi
+
+        with _quiet_fds():
+            names += [f"casadi-{p}" for p in CASADI_PLUGINS if casadi.has_conic(p)]
+    return tuple(names)
+
+
+def check_solver(name: str) -> None:
+    """Raise ParameterError unless ``name`` is an installed solver, listing the installed ones."""
+    installed = available_solvers()
+    if name in installed:
+        return
+    known = (*QPSOLVERS_NAMES, *(f"casadi-{p}" for p in CASADI_PLUGINS))
+    why = "not installed" if name in known else "unknown QP solver"
+    hint = " (pip install qpsolvers[open_source_solvers] casadi)" if name in known else ""
+    raise ParameterError(f"solver = {name!r}: {why}{hint}; installed: {', '.join(installed) or '(none)'}")
+
+
+@contextlib.contextmanager
+def _quiet_fds():
+    """Silence C-level stdout/stderr (solver banners) for the duration of the block."""
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        saved = (os.dup(1), os.dup(2))
+    except (OSError, ValueError):  # no real file descriptors (captured streams)
+        yield
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in (*saved, devnull):
+            os.close(fd)
+
+
+class QpBackend:
+    """A named QP solver; :meth:`solve` never raises on solver failure."""
+
+    name: str = ""
+
+    def solve(
+        self, P: np.ndarray, q: np.ndarray, G: np.ndarray, h: np.ndarray, x0: np.ndarray | None = None
+    ) -> QpOutcome:
+        """Solve ``min 1/2 x'Px + q'x s.t. Gx <= h`` from the guess ``x0``."""
+        raise NotImplementedError
+
+
+class QpsolversBackend(QpBackend):
+    """A solver reached through ``qpsolvers.solve_problem``.
+
+    Args:
+        name: qpsolvers solver name.
+        eps: absolute and relative tolerance for OSQP (``eps_abs``, ``eps_rel``) and ProxQP
+            (``eps_abs``); Clarabel's gap and feasibility tolerances when below its 1e-8
+            defaults; DAQP and quadprog use their own.
+        max_iter: iteration limit for OSQP.
+    """
+
+    def __init__(self, name: str, eps: float = 1e-5, max_iter: int = 4000) -> None:
+        import qpsolvers
+        import scipy.sparse as sp
+
+        self.name = name
+        self._qpsolvers = qpsolvers
+        self._csc = sp.csc_matrix
+        self._sparse = name in _SPARSE_INPUT
+        if name == "osqp":
+            self._options: dict[str, Any] = {
+                "eps_abs": eps, "eps_rel": eps, "polish": True, "max_iter": max_iter, "verbose": False,
+            }  # fmt: skip
+        elif name == "proxqp":
+            self._options = {"eps_abs": eps}
+        elif name == "clarabel":  # its defaults (1e-8) unless asked for tighter
+            tight = min(eps, 1e-8)
+            self._options = {"tol_gap_abs": tight, "tol_gap_rel": tight, "tol_feas": tight}
+        else:
+            self._options = {}
+
+    def solve(self, P, q, G, h, x0=None):
+        qpsolvers = self._qpsolvers
+        t0 = time.perf_counter_ns()
+        try:
+            if self._sparse:
+                problem = qpsolvers.Problem(self._csc(P), q, self._csc(G), h)
+            else:
+                problem = qpsolvers.Problem(P, q, G, h)
+            quiet = _quiet_fds() if self.name == "osqp" else contextlib.nullcontext()  # polish notes
+            with warnings.catch_warnings(), quiet:
+                warnings.simplefilter("ignore")
+                solution = qpsolvers.solve_problem(problem, solver=self.name, initvals=x0, **self._options)
+        except Exception as exc:  # noqa: BLE001 - a failing solver is an outcome, not a crash
+            return QpOutcome(
+                False, f"error: {type(exc).__name__}: {exc}", -1, time.perf_counter_ns() - t0, None
+            )
+        elapsed = time.perf_counter_ns() - t0
+        status, iterations = _qpsolvers_status(self.name, solution)
+        x = solution.x
+        found = bool(solution.found) and x is not None and bool(np.all(np.isfinite(x)))
+        return QpOutcome(found, status, iterations, elapsed, x if found else None)
+
+
+def _qpsolvers_status(name: str, solution: Any) -> tuple[str, int]:
+    """Status text and iteration count from a qpsolvers solution's extras."""
+    extras = solution.extras or {}
+    status = "solved" if solution.found else "not found"
+    iterations = -1
+    info = extras.get("info")
+    if name == "osqp" and info is not None:
+        status, iterations = str(info.status), int(info.iter)
+    elif name == "proxqp" and info is not None:
+        status = str(getattr(info, "status", status))
+        iterations = int(getattr(info, "iter", -1))
+    elif name == "clarabel" and "status" in extras:
+        status = str(extras["status"])
+    elif name == "quadprog" and "iterations" in extras:
+        iterations = int(np.asarray(extras["iterations"]).ravel()[0])
+    return status, iterations
+
+
+class CasadiBackend(QpBackend):
+    """The same matrices through ``casadi.conic(PLUGIN)``, one conic object per shape.
+
+    Args:
+        plugin: CasADi conic plugin (``osqp``, ``qpoases``, ...).
+        eps: OSQP's ``eps_abs``/``eps_rel`` when the plugin is ``osqp``.
+        max_iter: OSQP's iteration limit.
+    """
+
+    def __init__(self, plugin: str, eps: float = 1e-5, max_iter: int = 4000) -> None:
+        import casadi
+
+        self.name = f"casadi-{plugin}"
+        self.plugin = plugin
+        self._casadi = casadi
+        opts: dict[str, Any] = {"error_on_fail": False}
+        if plugin == "osqp":
+            opts["osqp"] = {
+                "verbose": False,
+                "eps_abs": eps,
+                "eps_rel": eps,
+                "polish": True,
+                "max_iter": max_iter,
+            }
+        elif plugin == "qpoases":
+            opts["printLevel"] = "none"
+        elif plugin == "highs":
+            opts["highs"] = {"output_flag": False}
+        elif plugin == "qrqp":
+            opts.update(print_iter=False, print_header=False, print_info=False)
+        self._opts = opts
+        self._solvers: dict[tuple[int, int], Any] = {}
+        self._last_lam: dict[tuple[int, int], np.ndarray] = {}
+
+    def _solver(self, n: int, m: int) -> Any:
+        key = (n, m)
+        solver = self._solvers.get(key)
+        if solver is None:
+            casadi = self._casadi
+            pattern = {"h": casadi.Sparsity.dense(n, n), "a": casadi.Sparsity.dense(m, n)}
+            with _quiet_fds():
+                solver = casadi.conic(f"herdt_{n}_{m}", self.plugin, pattern, self._opts)
+            self._solvers[key] = solver
+        return solver
+
+    def solve(self, P, q, G, h, x0=None):
+        n, m = P.shape[0], G.shape[0]
+        t0 = time.perf_counter_ns()
+        try:
+            solver = self._solver(n, m)
+            args: dict[str, Any] = {"h": P, "g": q, "a": G, "lba": -np.inf, "uba": h}
+            if x0 is not None:
+                args["x0"] = x0
+                lam = self._last_lam.get((n, m))
+                if lam is not None:
+                    args["lam_a0"] = lam
+            noisy = self.plugin == "osqp" or (self.plugin == "qpoases" and not self._last_lam)
+            with _quiet_fds() if noisy else contextlib.nullcontext():
+                result = solver(**args)
+            stats = solver.stats()
+        except Exception as exc:  # noqa: BLE001 - a failing solver is an outcome, not a crash
+            return QpOutcome(
+                False, f"error: {type(exc).__name__}: {exc}", -1, time.perf_counter_ns() - t0, None
+            )
+        elapsed = time.perf_counter_ns() - t0
+        x = np.asarray(result["x"], dtype=float).ravel()
+        found = bool(stats.get("success", False)) and bool(np.all(np.isfinite(x)))
+        if found:
+            self._last_lam[(n, m)] = np.asarray(result["lam_a"], dtype=float).ravel()
+        iterations = int(stats.get("iter_count", -1))
+        status = str(stats.get("return_status", stats.get("unified_return_status", "")))
+        return QpOutcome(found, status, iterations, elapsed, x if found else None)
+
+
+def make_backend(name: str, eps: float = 1e-5, max_iter: int = 4000) -> QpBackend:
+    """The back-end named ``name`` (see the module docstring).
+
+    Raises:
+        ParameterError: unknown or uninstalled name; the message lists the installed ones.
+    """
+    check_solver(name)
+    if name.startswith("casadi-"):
+        return CasadiBackend(name.removeprefix("casadi-"), eps, max_iter)
+    return QpsolversBackend(name, eps, max_iter)

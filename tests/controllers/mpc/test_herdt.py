@@ -1,0 +1,184 @@
+"""The herdt-mpc stage: constraints of its QP, the paper's scenarios, bad settings, failures."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from controllers.footstep.virtual_rail import StepRegion
+from controllers.geometry import contains, in_sole
+from controllers.mpc.herdt import HerdtMpc, HerdtMpcParams
+from controllers.mpc.qp import make_backend
+from controllers.params import build_params
+from controllers.types import Phase, Pose2
+from robots import get_robot
+from tests.conftest import run_lipm
+from workbench.config import load_config
+from workbench.errors import ConfigError
+from workbench.loop import TRACE_COLUMNS
+from workbench.paths import resolve_config
+from workbench.plants.lipm import LipmParams, LipmPlant
+
+DT = 0.001
+TOL = 1e-6  # [m] solver tolerance on the constraints (quadprog, an exact active-set method)
+
+
+def walk_until(goal: Pose2, t_stop: float, push: tuple[float, float] = (0.0, 0.0), **settings_):
+    """Drive herdt-mpc on the lipm plant until ``t_stop``; returns (stage, last observation)."""
+    robot = get_robot("mighty")
+    params = build_params(HerdtMpcParams, {"solver": "quadprog", **settings_}, "locomotion")
+    stage = HerdtMpc(params, robot, DT)
+    plant = LipmPlant(LipmParams(), robot, DT)
+    obs = plant.reset(Pose2(0.0, robot.rail_half_width, 0.0), Pose2(0.0, -robot.rail_half_width, 0.0))
+    stage.reset(obs)
+    for k in range(int(round(t_stop / DT))):
+        if k == 150:  # during the first double support, where the hull of both soles can absorb it
+            plant.push(push, 0.0)
+        obs = plant.step(stage.step(obs, goal), None)
+        assert not plant.fall.fell, plant.fall.reason
+    return stage, obs
+
+
+def walking_problem(goal: Pose2, t_stop: float, **settings_):
+    """The QP the stage would solve at ``t_stop`` of a walk towards ``goal``."""
+    stage, obs = walk_until(goal, t_stop, **settings_)
+    return stage.problem(obs, goal)
+
+
+def check_solution(stage: HerdtMpc, qp, x: np.ndarray) -> None:
+    """Assert the ZMP and footstep constraints at every sample, recomputed from the solution."""
+    sole, margin = stage.sole, stage.params.zmp_margin
+    _, _, poses = qp.unpack(x)
+    zmp = qp.zmp(x)
+    for j, support in enumerate(qp.supports):
+        zx, zy = zmp[j]
+        if support.hull is not None:
+            assert contains(support.hull, zx, zy, margin - TOL), (j, zx, zy)
+        else:
+            foot = support.foot
+            pose = foot.pose if foot.pose is not None else poses[foot.index]
+            assert in_sole(pose, sole, zx, zy, margin - TOL), (j, zx, zy, pose)
+    region = StepRegion(stage.region, stage.yaw_range)
+    previous = qp.support_pose
+    for step in qp.steps:
+        if step.index not in poses:
+            break
+        pose = poses[step.index]
+        assert region.admits(previous, pose, step.foot, tol=TOL), (step, previous, pose)
+        previous = pose
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    gx=st.floats(-0.2, 0.4),
+    gy=st.floats(-0.3, 0.3),
+    gyaw=st.floats(-1.5, 1.5),
+    t_stop=st.floats(0.35, 2.5),
+    push_x=st.floats(-0.2, 0.2),
+    push_y=st.floats(-0.2, 0.2),
+)
+def test_solution_satisfies_zmp_and_footstep_constraints(gx, gy, gyaw, t_stop, push_x, push_y):
+    """On random states of a walk (random goal, time and push), the QP solution meets its constraints."""
+    # re-planning every 10 ms: with the original 0.1 s such a push before lift-off can topple it
+    goal = Pose2(gx, gy, gyaw)
+    stage, obs = walk_until(goal, t_stop, push=(push_x, push_y), replan_period=0.01)
+    qp = stage.problem(obs, goal)
+    outcome = make_backend("quadprog").solve(qp.P, qp.q, qp.G, qp.h)
+    assert outcome.found, outcome.status
+    assert np.all(qp.G @ outcome.x <= qp.h + TOL)
+    check_solution(stage, qp, outcome.x)
+
+
+def test_walking_problem_has_two_previewed_footsteps():
+    """In single support mid-walk the horizon holds the swing's landing and the next footstep."""
+    qp = walking_problem(Pose2(0.4, 0.0, 0.0), t_stop=1.55)
+    assert len(qp.variables) == 2
+    assert qp.n_jerk == 16
+    outcome = make_backend("quadprog").solve(qp.P, qp.q, qp.G, qp.h)
+    assert outcome.found
+    _, _, poses = qp.unpack(outcome.x)
+    first, second = (poses[i] for i in qp.variables)
+    assert first.x > qp.support_pose.x - 0.01  # the robot steps forward, towards the goal
+    assert second.x > first.x - 0.01
+
+
+@pytest.mark.parametrize("scenario", ["paper_a", "paper_b", "paper_c"])
+def test_completes_paper_scenarios_on_lipm(scenario):
+    """herdt-mpc walks the paper's scenarios on lipm without a fall and stops at the goal."""
+    _, result, summary = run_lipm("locomotion.kind=herdt-mpc", path=resolve_config(scenario))
+    assert not summary["fell"], summary["fall_reason"]
+    assert summary["goal_error_m"] <= 0.03
+    assert summary["goal_error_deg"] <= 5.0
+    stats = summary["stats"]
+    assert stats["qp_solver"] == "osqp"
+    assert stats["stops"] >= 1  # stands at the end: no stepping in place forever
+    assert result.trace[-1, TRACE_COLUMNS.index("phase")] == Phase.DOUBLE
+    assert summary["steps"] == stats["touchdowns"] >= 4
+
+
+def test_qp_time_recorded_on_solve_cycles_only():
+    """sub_timings_ns['qp'] is the solve time on re-planning cycles and 0 on the others."""
+    robot = get_robot("mighty")
+    stage = HerdtMpc(HerdtMpcParams(solver="quadprog", replan_period=0.01), robot, DT)
+    plant = LipmPlant(LipmParams(), robot, DT)
+    obs = plant.reset(Pose2(0.0, 0.06, 0.0), Pose2(0.0, -0.06, 0.0))
+    stage.reset(obs)
+    qp_ns = []
+    for _ in range(100):
+        obs = plant.step(stage.step(obs, Pose2(0.2, 0.0, 0.0)), None)
+        qp_ns.append(stage.sub_timings_ns["qp"])
+    solved = [i for i, ns in enumerate(qp_ns) if ns > 0]
+    assert solved == list(range(0, 100, 10))
+    assert stage.stats()["qp_solves"] == 10
+
+
+def test_failed_solves_keep_the_plan_and_are_counted():
+    """A solver that always fails (OSQP with one iteration) is counted, logged, and nothing crashes."""
+    _, _, summary = run_lipm(
+        "locomotion.kind=herdt-mpc",
+        "locomotion.qp_max_iter=1",
+        "scenario.duration=1.0",
+        path=resolve_config("paper_b"),
+    )
+    stats = summary["stats"]
+    assert stats["qp_solves"] == 10
+    assert stats["qp_failures"] == 10
+    assert sum(stats["qp_failure_statuses"].values()) == 10
+    record = stats["qp_failure_log"][0]
+    assert set(record) == {"t_s", "status", "iterations", "time_us"}
+    assert not summary["fell"]
+
+
+@pytest.mark.parametrize(
+    ("override", "words"),
+    [
+        ("locomotion.solver=gurobo", ["'gurobo'", "installed", "osqp"]),
+        ("locomotion.horizon=0", ["horizon", ">= 1"]),
+        ("locomotion.weight_jerk=-1e-5", ["weight_jerk", "> 0"]),
+        ("locomotion.weight_velocity=-1", ["weight_velocity", ">= 0"]),
+        ("locomotion.velocity_tracking=average", ["velocity_tracking", "mean", "instant"]),
+    ],
+)
+def test_bad_settings_are_config_errors(override, words):
+    """Bad settings give a ConfigError naming the value and the valid choices."""
+    with pytest.raises(ConfigError) as info:
+        load_config(resolve_config("paper_a"), ["plant.kind=lipm", "locomotion.kind=herdt-mpc", override])
+    message = str(info.value)
+    for word in words:
+        assert word in message, message
+
+
+def test_footstep_yaws_respect_hip_yaw_limits():
+    """Previewed footstep yaws stay within the relative-yaw (hip-yaw) range of their support."""
+    qp = walking_problem(Pose2(0.0, 0.0, -math.pi / 2), t_stop=1.2)
+    lo, hi = get_robot("mighty").step_yaw_range
+    previous = qp.support_pose.yaw
+    assert qp.steps
+    for step in qp.steps:
+        rel = step.foot.side * (step.yaw - previous)
+        assert lo - 1e-12 <= rel <= hi + 1e-12
+        previous = step.yaw

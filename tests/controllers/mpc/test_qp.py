@@ -1,0 +1,65 @@
+"""QP back-ends: selection by name, agreement on the MPC's problem, failures as outcomes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from controllers.mpc.qp import available_solvers, make_backend
+from controllers.params import ParameterError
+from controllers.types import Pose2
+from tests.controllers.mpc.test_herdt import walking_problem
+
+INSTALLED = available_solvers()
+
+
+def test_unknown_solver_lists_the_installed_ones():
+    """An unknown solver name is a ParameterError naming it and listing the installed solvers."""
+    with pytest.raises(ParameterError) as info:
+        make_backend("gurobo")
+    message = str(info.value)
+    assert "'gurobo'" in message
+    for name in INSTALLED:
+        assert name in message
+
+
+@pytest.mark.parametrize("name", INSTALLED)
+def test_infeasible_problem_is_an_outcome(name):
+    """An infeasible QP gives found=False with a status, never an exception."""
+    backend = make_backend(name)
+    P, q = np.eye(2), np.zeros(2)
+    G = np.array([[1.0, 0.0], [-1.0, 0.0]])
+    h = np.array([-1.0, -1.0])  # x <= -1 and x >= 1
+    outcome = backend.solve(P, q, G, h)
+    assert not outcome.found
+    assert outcome.x is None
+    assert isinstance(outcome.status, str)
+    assert outcome.solve_time_ns > 0
+
+
+@pytest.fixture(scope="module")
+def mpc_problem():
+    """The MPC's QP in the middle of a walk towards a turned goal."""
+    return walking_problem(goal=Pose2(0.3, -0.1, -0.4), t_stop=1.45)
+
+
+REFERENCE = "quadprog" if "quadprog" in INSTALLED else INSTALLED[0]
+OTHERS = [
+    n for n in ("clarabel", "daqp", "proxqp", "osqp", "casadi-qpoases", "casadi-osqp") if n in INSTALLED
+]
+
+
+@pytest.mark.parametrize("name", OTHERS)
+def test_backends_agree_on_first_jerk(mpc_problem, name):
+    """Two back-ends give the same first jerk (x and y) within 1e-6 relative when both succeed."""
+    qp = mpc_problem
+    assert len(qp.variables) >= 1  # footsteps are decision variables in this problem
+    ref = make_backend(REFERENCE).solve(qp.P, qp.q, qp.G, qp.h)
+    other = make_backend(name, eps=1e-10, max_iter=200000).solve(qp.P, qp.q, qp.G, qp.h, qp.x0)
+    assert ref.found, ref.status
+    if not other.found:
+        pytest.skip(f"{name} did not report success ({other.status})")
+    n, m = qp.n_jerk, len(qp.variables)
+    for index in (0, n + m):  # first jerk along x, along y
+        a, b = ref.x[index], other.x[index]
+        assert abs(a - b) <= 1e-6 * max(abs(a), abs(b)), (name, a, b)
