@@ -136,6 +136,7 @@ class ZmpStepping(ComStage):
         self._t_touchdown: float | None = None
         self._swing: Foot | None = None
         self._t_liftoff = 0.0
+        self._placed: list[Pose2 | None] = [None, None]  # where each foot was last put down
         self._swing_state = [0.0] * 6  # x, y, yaw and their rates
         self._target: Pose2 | None = None
         self.steps = 0
@@ -145,6 +146,7 @@ class ZmpStepping(ComStage):
     def reset(self, obs: Observation) -> None:
         self._reset_state()
         self.reference.reset(obs)
+        self._placed = [obs.T_world_left, obs.T_world_right]
 
     def stats(self) -> dict:
         return {
@@ -177,7 +179,10 @@ class ZmpStepping(ComStage):
         xi_x, xi_y = ref.capture_point()
         left, right = obs.T_world_left, obs.T_world_right
         sole = self._sole
-        T_world_left, T_world_right = left, right
+        # the feet on the ground are held where they were put down (the IK's own poses),
+        # not at their measured poses: fed back through the IK, the measured poses of
+        # loaded feet close a loop through the servos that vibrates in double support
+        T_world_left, T_world_right = self._placed
         z_left = z_right = 0.0
         touchdown = False
         phase = Phase.DOUBLE
@@ -248,6 +253,7 @@ class ZmpStepping(ComStage):
             touchdown=touchdown,
         )
         if touchdown:
+            self._placed[swing] = T_world_left if swing is Foot.LEFT else T_world_right
             self._swing = None
             self._t_touchdown = None
             self._time_left = None
@@ -260,7 +266,7 @@ class ZmpStepping(ComStage):
         if self._t_touchdown - t < self.params.min_swing_time:
             self._t_touchdown = t + self.params.min_swing_time
             self.postponed += 1
-        pose = obs.foot(foot)
+        pose = self._placed[foot]
         self._swing_state = [pose.x, pose.y, pose.yaw, 0.0, 0.0, 0.0]
         return foot
 

@@ -316,9 +316,11 @@ class VirtualRail(FootstepStage):
         qx, qy = project(self.region.polygon, fx, side * fy)
         return support.compose(qx, side * qy, rel)
 
-    def _update_anchors(self, obs: Observation) -> None:
+    def _update_anchors(self, obs: Observation, swing_latched: Foot | None) -> None:
         for foot in (Foot.LEFT, Foot.RIGHT):
-            if not obs.in_contact(foot):
+            # the latched swing foot grazing the floor before its touchdown does not move
+            # the rails: its target would jump in the last cycles of the swing
+            if foot is swing_latched or not obs.in_contact(foot):
                 continue
             pose = obs.foot(foot)
             anchor = self._anchor[foot]
@@ -336,7 +338,7 @@ class VirtualRail(FootstepStage):
         swing_latched: Foot | None,
         time_to_touchdown: float | None,
     ) -> FootstepPlan:
-        self._update_anchors(obs)
+        self._update_anchors(obs, swing_latched)
         self._goal = goal
         left, right = self._anchor
         key = (goal, left, right, swing_latched)

@@ -17,8 +17,11 @@ robot already is, leaving the servo no error to act on, and it would feed contac
 vibration and servo lag back into the targets every cycle. Integrating from its own
 solution, the IK is a kinematic reference model that the servos track, consistent with the
 COM reference the locomotion stage integrates; the measured state enters the loop through
-the locomotion stage's feedback scheme (:mod:`controllers.com.reference`) and through the
-measured feet poses the command carries. One QP iteration per cycle suffices because the
+the locomotion stage's feedback scheme (:mod:`controllers.com.reference`). The feet on the
+ground are commanded where they were put down (``zmp-stepping`` holds them), not at their
+measured poses: fed back every cycle, a loaded foot's measured pose closes a loop through
+the servos that vibrated in double support on ``pybullet`` (desired-vs-measured ZMP RMS over
+``paper_a`` 25.5 mm with measured feet, 19.4 mm held). One QP iteration per cycle suffices because the
 targets move by at most a few millimetres per cycle from a converged solution.
 
 The posture starts knee-bent (``robot.q_initial``): from the straight-leg pose the COM

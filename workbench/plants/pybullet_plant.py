@@ -129,8 +129,9 @@ class PybulletPlant(Plant):
     default_ik = "placo"
     # The measured state is not the model's own: the COM stage integrates a reference COM
     # pulled 2 % a cycle towards the measured one (``blend``, the scheme that walked every
-    # paper scenario here; ``measured`` falls within seconds, ``reference`` and
-    # ``admittance`` fell on paper_a), and lifts off only once the law's ZMP is 15 mm inside
+    # paper scenario here; ``measured`` falls within seconds; on paper_a ``reference`` and
+    # ``admittance`` walk with 54 and 61 mm ZMP RMS against 19 mm), and lifts off only once
+    # the law's ZMP is 15 mm inside
     # the support sole (at the edge, the foot rolls as it takes the whole weight).
     locomotion_defaults = {"feedback": "blend", "liftoff_margin": 0.015}
 
@@ -268,8 +269,15 @@ class PybulletPlant(Plant):
         R = quat_to_matrix(quat)
         offset = R @ self._p_trunk_inertial
         p_trunk = np.array(p_inertial) - offset
+        # v_trunk = v_inertial - omega x offset (written out: np.cross costs ~15 us a call)
+        wx, wy, wz = omega
+        ox, oy, oz = offset
+        v_trunk = np.array((
+            v_inertial[0] - (wy * oz - wz * oy),
+            v_inertial[1] - (wz * ox - wx * oz),
+            v_inertial[2] - (wx * oy - wy * ox),
+        ))  # fmt: skip
         omega = np.array(omega)
-        v_trunk = np.array(v_inertial) - np.cross(omega, offset)
         states = pb.getJointStates(body, self._joints, physicsClientId=cid)
         q_joints = np.array([s[0] for s in states])
         dq_joints = np.array([s[1] for s in states])

@@ -126,3 +126,29 @@ def test_bad_parameters_are_rejected(kwargs):
     with pytest.raises(ParameterError) as info:
         build_params(ZmpSteppingParams, kwargs, "locomotion")
     assert next(iter(kwargs)) in str(info.value)
+
+
+def test_feet_on_the_ground_are_commanded_where_they_were_put_down(mighty):
+    """A loaded foot's command stays where it landed, whatever its measured pose says."""
+    from dataclasses import replace
+
+    dt = 0.001
+    w = mighty.rail_half_width
+    plant = LipmPlant(LipmParams(), mighty, dt)
+    obs = plant.reset(Pose2(0.0, w, 0.0), Pose2(0.0, -w, 0.0))
+    stage = ZmpStepping(ZmpSteppingParams(), mighty, dt)
+    stage.reset(obs)
+    target = Pose2(0.05, -w, 0.0)
+    plan = FootstepPlan(Foot.RIGHT, target, 1.0)
+    while True:
+        # the measured left (support) foot wobbles by 3 mm: the command must not follow it
+        wobbly = replace(obs, T_world_left=Pose2(0.003 * math.sin(200.0 * obs.t), w, 0.0))
+        command = stage.step(wobbly, plan)
+        assert command.T_world_left == Pose2(0.0, w, 0.0)
+        obs = plant.step(command, None)
+        if command.touchdown:
+            break
+    # the right foot is held where it landed while the left one swings next
+    moved = replace(obs, T_world_right=Pose2(0.052, -w, 0.01))
+    command = stage.step(moved, FootstepPlan(Foot.LEFT, Pose2(0.1, w, 0.0), 1.0))
+    assert command.T_world_right == pytest.approx(target, abs=1e-12)

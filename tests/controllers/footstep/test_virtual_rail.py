@@ -228,3 +228,25 @@ def test_adaptive_stack_survives_late_goal_change():
 def test_time_aware_is_off_in_the_papers_stack(mighty):
     """rail-zmp keeps the paper's region: the time-aware setting is off by default."""
     assert VirtualRailParams().time_aware is False
+
+
+def test_latched_swing_foot_grazing_the_floor_does_not_move_the_rails(rail, mighty):
+    """A latched swing foot reported in contact before touchdown leaves the target unchanged."""
+    from controllers.types import Observation
+
+    left, right = stance(mighty)
+    goal = Pose2(0.3, 0.0, 0.0)
+    obs = Observation(0.0, (0.0, 0.0, 0.26), (0.0, 0.0, 0.0), left, right, 0.0, 0.0, True, True)
+    rail.reset(obs)
+    plan = rail.plan(obs, goal, None, None)
+    swing = plan.swing
+    # the swing foot, half-way to its target, grazes the floor (contact) while latched
+    half = Pose2(0.5 * (obs.foot(swing).x + plan.T_world_target.x), obs.foot(swing).y, 0.0)
+    feet = (half, right) if swing is Foot.LEFT else (left, half)
+    grazing = Observation(0.4, (0.0, 0.0, 0.26), (0.0, 0.0, 0.0), *feet, 0.0, 0.0, True, True)
+    latched = rail.plan(grazing, goal, swing, 0.4)
+    assert latched.swing is swing
+    assert latched.T_world_target == plan.T_world_target
+    # once it has landed (not latched any more) the same contact re-anchors the rails
+    landed = rail.plan(grazing, goal, None, None)
+    assert landed.T_world_target != plan.T_world_target

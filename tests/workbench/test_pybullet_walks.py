@@ -1,0 +1,33 @@
+"""Walks on the pybullet plant that once fell: turns on the spot."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+pytest.importorskip("pybullet")
+pytest.importorskip("placo")
+
+from workbench.config import load_config  # noqa: E402
+from workbench.loop import simulate  # noqa: E402
+from workbench.metrics import COL, summarize  # noqa: E402
+
+
+def test_half_turn_on_the_spot_does_not_fall():
+    """A 180 deg turn on the spot from standing (it fell on its first step) walks without a fall."""
+    config = load_config(
+        None, ["plant.kind=pybullet", "scenario.duration=8.0", "scenario.goals=[{t=0,x=0,y=0,yaw=180}]"]
+    )
+    result = simulate(config)
+    summary = summarize(result, config)
+    assert not summary["fell"], summary["fall_reason"]
+    assert summary["steps"] >= 8
+    # it turned on the spot: most of the half turn done, the body stayed near the origin
+    assert summary["goal_error_deg"] < 30.0
+    trace = result.trace
+    mid_x = 0.5 * (trace[:, COL["left_x"]] + trace[:, COL["right_x"]])
+    mid_y = 0.5 * (trace[:, COL["left_y"]] + trace[:, COL["right_y"]])
+    assert max(abs(mid_x).max(), abs(mid_y).max()) < 0.06
+    assert summary["stats"]["max_trunk_tilt_deg"] < 10.0
+    assert math.isfinite(summary["zmp_tracking_rms_m"])
