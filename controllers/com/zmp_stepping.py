@@ -16,7 +16,13 @@ soles in double support, the support sole in single support.
 A step runs as follows. When the footstep stage asks for a step, its touchdown time is set
 ``step_time`` ahead. The ZMP law runs in double support until its (unsaturated) ZMP lies in
 the support sole; the swing foot then lifts off (and is latched). Touchdown is postponed
-while the swing foot is still down so that a swing lasts at least ``min_swing_time``. The
+while the swing foot is still down so that a swing lasts at least ``min_swing_time``. While
+postponed, the law's remaining time stays pinned at ``min_swing_time`` and its closed loop
+settles where ``z = xi``, i.e. ``xi - P = 2 e (S - P) / (1 + e^2)`` with
+``e = exp(-zeta min_swing_time)``: for a long step that ZMP is outside the sole and the foot
+would never lift (found on PyBullet: 9000 cycles waiting). So while postponed the ZMP is
+``xi* + k (xi - xi*)`` with ``xi* = P + e (S - P)``, which settles the capture point on
+``xi*``, from where the law's ZMP is the support centre and the foot lifts off. The
 swing foot follows the minimum-acceleration law (16) in x, y and yaw, each cycle moving
 along the cubic that (16) is the initial acceleration of (so that the sampled motion lands
 exactly on the target with zero velocity), and a vertical profile ``h sin^2(pi u)`` over the
@@ -219,6 +225,14 @@ class ZmpStepping(ComStage):
                     self.postponed += 1
             if swing is None:
                 self._time_left = self._t_touchdown - t
+                if self._time_left <= params.min_swing_time + 1e-9:
+                    # postponed: pinned at min_swing_time, the law has its fixed point where
+                    # z = xi, outside the lift-off zone for long steps; regulate xi to
+                    # xi* = P + e (S - P) instead, from where the law's ZMP is P (lift-off)
+                    e = math.exp(-zeta * params.min_swing_time)
+                    tx, ty = px + e * (sx - px), py + e * (sy - py)
+                    k = params.standing_gain
+                    zx, zy = tx + k * (xi_x - tx), ty + k * (xi_y - ty)
                 zmp = project(support_polygon(left, right, sole), zx, zy)
             else:
                 time_left = self._t_touchdown - t
