@@ -19,6 +19,7 @@ from controllers.types import Command, Foot, FootstepPlan, Observation, Phase, P
 # (module, registry, name, dependency hint): modules whose dependencies are optional
 OPTIONAL_MODULES = (
     ("controllers.ik.placo_ik", IK_STAGES, "placo", "pip install placo"),
+    ("controllers.ik.lm_ik", IK_STAGES, "lm", "pip install pin (pinocchio, also brought by placo)"),
     ("controllers.mpc.herdt", LOCOMOTION_STAGES, "herdt-mpc", "pip install qpsolvers osqp"),
     ("controllers.com.preview", COM_STAGES, "preview", "pip install scipy"),
     ("controllers.walk.placo_walk", LOCOMOTION_STAGES, "placo-walk", "pip install placo"),

@@ -4,7 +4,9 @@ A configuration has the sections ``[robot]``, ``[plant]``, ``[locomotion]``, ``[
 ``[scenario]``. In the first four, ``kind`` picks a registered implementation and the other
 keys are its parameters (see ``workbench list --params``). A plant may suggest locomotion
 settings it needs (``Plant.locomotion_defaults``, e.g. the COM feedback scheme on
-``pybullet``); they apply when the configuration leaves them unset, and are recorded. Everything wrong is reported as
+``pybullet``), and so may a robot (``RobotDescription.locomotion_defaults``, e.g. a step
+time scaled to its size; the robot's win over the plant's); they apply when the
+configuration leaves them unset, and are recorded. Everything wrong is reported as
 one :class:`ConfigError` line naming the item and the valid choices.
 """
 
@@ -183,9 +185,11 @@ def build_config(data: Mapping[str, Any], source: str = "") -> RunConfig:
         declared = {
             name for cls in locomotion_params(loco_kind, loco_settings).values() for name in param_fields(cls)
         }
-        for key, value in plant_cls.locomotion_defaults.items():
+        # the robot's suggestions override the plant's; the configuration overrides both
+        suggestions = {**plant_cls.locomotion_defaults, **dict(robot.locomotion_defaults)}
+        for key, value in suggestions.items():
             if key in declared and key not in loco_settings:
-                loco_settings[key] = value  # the plant's suggestion, recorded with the run
+                loco_settings[key] = value  # a suggestion, recorded with the run
                 tables["locomotion"][key] = value
         split_settings(loco_kind, loco_settings)  # validates
         if not tables["scenario"]:

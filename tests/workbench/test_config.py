@@ -44,7 +44,7 @@ def test_set_overrides_file(tmp_path):
     [
         (["locomotion.kind=herdt"], "valid: rail-zmp"),
         (["plant.kind=mujoco"], "valid: lipm"),
-        (["robot.kind=asimo"], "valid: mighty"),
+        (["robot.kind=asimo"], "valid: "),  # mighty, and g1 where example-robot-data is installed
         (["ik.kind=magic"], "valid: none"),
         (["locomotion.step_tim=0.8"], "valid keys:"),
         (["locomotion.step_time=-0.8"], "must be > 0"),
