@@ -1,0 +1,96 @@
+"""Tests of `workbench report` on small real results folders."""
+
+import re
+
+import pytest
+
+from tests.workbench.suites.conftest import write_suite
+from workbench.cli import main
+from workbench.errors import ConfigError
+from workbench.report.build import build_report
+from workbench.report.tables import shifted_geometric_mean
+from workbench.suites.executors import InProcess
+from workbench.suites.runner import run_suite
+from workbench.suites.suite import expand, load_suite
+
+GOAL_GRID = (
+    '"scenario.goals[1]" = { turn = { x = 0.1, y = -0.05, yaw = -30.0 },'
+    " side = { x = 0.1, y = 0.05, yaw = 0.0 } }\n"
+    '"scenario.goals[1].t" = { from = 0.3, to = 0.5, step = 0.1 }'
+)
+PUSH_GRID = '"push.direction" = [0.0, 90.0]\n"push.t" = [0.3]\n"push.magnitude" = [0.2, 3.0]'
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory):
+    """A results folder with a goal-change-like suite (traces, timing) and a push suite."""
+    tmp = tmp_path_factory.mktemp("report")
+    out = tmp / "out"
+    change = write_suite(
+        tmp,
+        "change",
+        grid=GOAL_GRID,
+        extra='traces = ["tiny"]\ntiming_samples = true\nmetrics = ["responsiveness"]',
+        report='metrics = ["steps", "goal_error_m", "cycle_median_us"]\n'
+        'success_map = { x = "scenario.goals[1].t", y = "scenario.goals[1]" }\n'
+        'xy_scenario = "tiny"\ntiming = true\nresponsiveness = true',
+    )
+    push = write_suite(
+        tmp,
+        "pushes",
+        grid=PUSH_GRID,
+        success="survived",
+        extra='metrics = ["push"]',
+        report='push_envelope = { magnitude = "push.magnitude", direction = "push.direction" }',
+    )
+    for path in (change, push):
+        run_suite(expand(load_suite(path)), out, InProcess())
+    return out
+
+
+def test_report_has_every_table_and_plot(results, tmp_path):
+    """Markdown and HTML carry the header, the titled tables and the figures of each suite."""
+    files = build_report(results, tmp_path / "rep")
+    md = files["markdown"].read_text()
+    for title in (
+        "environment of the last bench invocation",
+        "numpy",
+        "pybullet",
+        "suites: runs planned",
+        "change: success rate per stack",
+        "change: steps taken [-], shifted geometric mean",
+        "change: per second goal",
+        "change: compute per cycle per stage [us]",
+        "change: compute per cycle relative to rail-zmp",
+        "change: reaction delay to a goal change",
+        "pushes: largest impulse survived at every phase",
+        "Known limitations",
+    ):
+        assert title in md, title
+    images = re.findall(r"!\[[^]]*\]\(([^)]+)\)", md)
+    kinds = {name.split("-")[0] for name in images}
+    assert {"xy", "zmp", "success", "timing", "delays", "push"} <= kinds
+    assert all((tmp_path / "rep" / name).stat().st_size > 1000 for name in images)
+    html = files["html"].read_text()
+    assert html.count("data:image/png;base64,") == len(images) and "<table>" in html
+
+
+def test_push_envelope_is_the_largest_survived_impulse(results, tmp_path):
+    """0.2 N s is survived and 3 N s is not, so the envelope is 0.2 in both directions."""
+    md = build_report(results, tmp_path / "rep")["markdown"].read_text()
+    block = md.split("pushes: largest impulse survived at every phase")[1]
+    row = next(line for line in block.splitlines() if line.startswith("| rail-zmp"))
+    assert row.split("|")[3:5] == [" 0.2 ", " 0.2 "]
+
+
+def test_shifted_geometric_mean():
+    """The shifted geometric mean of equal values is the value; a zero does not dominate."""
+    assert shifted_geometric_mean([2.0, 2.0], 1.0) == pytest.approx(2.0)
+    assert shifted_geometric_mean([0.0, 3.0], 1.0) == pytest.approx(1.0)
+
+
+def test_report_of_a_folder_without_results_is_an_error(tmp_path, capsys):
+    """A folder without results.csv is a ConfigError (exit code 2 from the CLI)."""
+    with pytest.raises(ConfigError, match="no results.csv"):
+        build_report(tmp_path)
+    assert main(["report", str(tmp_path)]) == 2

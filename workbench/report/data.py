@@ -1,0 +1,93 @@
+"""Reading a results folder into what the report needs: rows by suite, suite records, sessions."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from workbench.errors import ConfigError
+from workbench.suites.results import RESULTS_NAME, read_json, read_rows
+
+
+@dataclass(frozen=True)
+class SuiteData:
+    """The rows of one suite and what its record says (planned runs, axes, report hints)."""
+
+    name: str
+    record: dict[str, Any]  # suites/<name>.json, {} when missing
+    rows: tuple[dict[str, Any], ...]
+    superseded: int = 0  # older rows of the same logical run (ids changed with the code's defaults)
+
+    @property
+    def report(self) -> dict[str, Any]:
+        """The suite file's ``[report]`` table."""
+        return self.record.get("report", {})
+
+    @property
+    def planned(self) -> int | None:
+        """Runs the suite expanded to (last invocation), when known."""
+        return self.record.get("runs")
+
+    def pairs(self) -> list[tuple[str, str]]:
+        """(stack, plant) pairs in first-seen order."""
+        return list(dict.fromkeys((r["stack"], r["plant"]) for r in self.rows))
+
+
+@dataclass(frozen=True)
+class ResultsData:
+    """Everything in a results folder."""
+
+    folder: Path
+    suites: tuple[SuiteData, ...]
+    sessions: tuple[dict[str, Any], ...]
+
+    @property
+    def environment(self) -> dict[str, Any] | None:
+        """The environment recorded by the last bench invocation."""
+        return self.sessions[-1].get("environment") if self.sessions else None
+
+
+def logical_key(row: dict[str, Any]) -> tuple:
+    """What a run is to a reader: suite, stack, plant, robot, scenario, grid levels, seed."""
+    params = json.dumps(row.get("params") or {}, sort_keys=True)
+    return (row["suite"], row["stack"], row["plant"], row["robot"], row["scenario"], params, row["seed"])
+
+
+def latest_per_run(rows: list[dict[str, Any]]) -> tuple[list[dict[str, Any]], int]:
+    """The last row of each logical run, and how many older rows it supersedes.
+
+    A run's id hashes every parameter, defaults included, so a change of a stage's defaults
+    in the code gives the same logical run a new id; the report keeps the latest row."""
+    latest: dict[tuple, dict[str, Any]] = {}
+    for row in rows:
+        latest[logical_key(row)] = row
+    return list(latest.values()), len(rows) - len(latest)
+
+
+def load_results(folder: Path) -> ResultsData:
+    """Read ``folder`` (a results folder written by ``workbench bench``).
+
+    Raises:
+        ConfigError: the folder has no results file.
+    """
+    folder = Path(folder)
+    if not (folder / RESULTS_NAME).exists():
+        raise ConfigError(f"{folder}: no {RESULTS_NAME} here (a folder written by `workbench bench --out`)")
+    rows = read_rows(folder)
+    names = list(dict.fromkeys(r["suite"] for r in rows))
+    suites = []
+    for name in names:
+        record = read_json(folder / "suites" / f"{name}.json") or {}
+        suite_rows, superseded = latest_per_run([r for r in rows if r["suite"] == name])
+        suites.append(SuiteData(name, record, tuple(suite_rows), superseded))
+    sessions = []
+    path = folder / "sessions.jsonl"
+    if path.exists():
+        for line in path.read_text().splitlines():
+            try:
+                sessions.append(json.loads(line))
+            except json.JSONDecodeError:
+                continue
+    return ResultsData(folder, tuple(suites), tuple(sessions))

@@ -1,0 +1,349 @@
+"""Report tables, after qpbenchmark: success rates, shifted geometric means, timing, pushes.
+
+Metrics are compared as *shifted geometric means* over the runs of a stack on a plant,
+``sgm = exp(mean(log(v + shift))) - shift``, and normalised by the best stack on the same
+plant as the ratio of the geometric means of ``v + shift`` (1.0 = best; the shift keeps a
+zero, e.g. a reaction delay of 0 s, from dominating). A run that failed the metric's
+criterion is scored at the metric's *tolerance* (e.g. a run that never reached its goal
+counts as reaching it at the end of the run).
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from workbench.report.data import SuiteData
+from workbench.suites.tally import tally
+from workbench.suites.worker import FAILED_OUTCOMES
+
+BASELINE_STACK = "rail-zmp"
+TIMING_STAGES = ("footstep", "com", "footstep+com", "locomotion", "ik", "plant", "cycle")
+
+
+@dataclass(frozen=True)
+class Table:
+    """A titled table (the title goes on its own line, so that two reports diff cleanly)."""
+
+    title: str
+    headers: tuple[str, ...]
+    rows: tuple[tuple[str, ...], ...]
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class MetricSpec:
+    """How a metric is compared across stacks."""
+
+    column: str
+    title: str
+    unit: str
+    shift: float
+    tolerance: float | None  # failure score; None: the run's duration [s]
+    scored_on: str = "success"  # "success": failures of the suite's criterion get the tolerance;
+    # "missing": only a missing value does (the metric is meaningful for falls too)
+
+
+METRICS: dict[str, MetricSpec] = {
+    spec.column: spec
+    for spec in (
+        MetricSpec("time_to_reach_s", "time to reach the final goal", "s", 0.1, None),
+        MetricSpec("goal_error_m", "final goal error", "m", 1e-3, 0.5),
+        MetricSpec("zmp_tracking_rms_m", "desired vs measured ZMP, RMS", "m", 1e-3, 0.05),
+        MetricSpec("steps", "steps taken", "-", 1.0, 50.0),
+        MetricSpec("cycle_median_us", "compute per cycle, median", "us", 1.0, None, "missing"),
+        MetricSpec(
+            "locomotion_median_us", "locomotion compute per cycle, median", "us", 1.0, None, "missing"
+        ),
+        MetricSpec("target_delay_s", "footstep target reaction delay", "s", 1e-3, None, "missing"),
+        MetricSpec("zmp_delay_s", "ZMP command reaction delay", "s", 1e-3, None, "missing"),
+    )
+}
+
+
+def label(stack: str, plant: str) -> str:
+    """Row label of a stack on a plant."""
+    return f"{stack} ({plant})"
+
+
+def _fmt(value: float | None, digits: int = 3) -> str:
+    """A number for a table: integers of large values, 2 decimals from 1, 3 significant below."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "-"
+    if abs(value) < 1e-9:
+        return "0"
+    if abs(value) >= 100 or (float(value).is_integer() and abs(value) < 1e6):
+        return f"{value:.0f}"
+    if abs(value) >= 1:
+        return f"{value:.2f}"
+    return f"{value:.{digits}g}"
+
+
+def shifted_geometric_mean(values: Sequence[float], shift: float) -> float:
+    """``exp(mean(log(v + shift))) - shift`` (values clipped at 0)."""
+    v = np.maximum(np.asarray(values, dtype=float), 0.0)
+    sgm = float(np.exp(np.mean(np.log(v + shift))) - shift)
+    return 0.0 if abs(sgm) < 1e-12 * max(shift, 1.0) else sgm
+
+
+def success_table(suite: SuiteData) -> Table:
+    """Runs, success rate, falls and failures per stack and plant."""
+    criterion = suite.record.get("options", {}).get("success", "reached")
+    rows = []
+    for t in tally(suite.rows):
+        rows.append(
+            (t.stack, t.plant, str(t.runs), f"{100 * t.success_rate:.1f}%", str(t.fell), str(t.failed))
+        )
+    return Table(
+        f"{suite.name}: success rate per stack (success = {criterion})",
+        ("stack", "plant", "runs", "success", "fell", "failed"),
+        tuple(rows),
+        "failed = the run raised, diverged (NaN) or exceeded its wall-clock limit",
+    )
+
+
+def outcomes_by_scenario(suite: SuiteData) -> Table | None:
+    """Outcome of every (scenario, stack, plant) when a suite has few runs per scenario."""
+    scenarios = list(dict.fromkeys(r["scenario"] for r in suite.rows))
+    if len(scenarios) < 2:
+        return None
+    pairs = suite.pairs()
+    rows = []
+    for scenario in scenarios:
+        cells = [scenario]
+        for stack, plant in pairs:
+            group = [
+                r for r in suite.rows if (r["scenario"], r["stack"], r["plant"]) == (scenario, stack, plant)
+            ]
+            outcomes = sorted({r["outcome"] for r in group})
+            ok = sum(bool(r["success"]) for r in group)
+            cells.append(f"{'/'.join(outcomes) or '-'} ({ok}/{len(group)})")
+        rows.append(tuple(cells))
+    return Table(
+        f"{suite.name}: outcome per scenario and stack (successes/runs)",
+        ("scenario", *(label(s, p) for s, p in pairs)),
+        tuple(rows),
+    )
+
+
+def _score(row: Mapping[str, Any], spec: MetricSpec) -> float | None:
+    value = row.get(spec.column)
+    failed = row["outcome"] in FAILED_OUTCOMES or (spec.scored_on == "success" and not row["success"])
+    if value is None or failed:
+        if spec.scored_on == "missing" and row["outcome"] in FAILED_OUTCOMES and spec.tolerance is None:
+            if spec.column.endswith("_us"):
+                return None  # no timing from a run that did not run
+        tolerance = spec.tolerance if spec.tolerance is not None else row.get("duration_s")
+        return None if tolerance is None else float(tolerance)
+    return float(value)
+
+
+def metric_table(suite: SuiteData, column: str) -> Table | None:
+    """Shifted geometric mean of ``column`` per stack and plant, normalised by the best."""
+    spec = METRICS.get(column)
+    if spec is None:
+        return None
+    per_pair: dict[tuple[str, str], list[float]] = {}
+    scored: dict[tuple[str, str], int] = {}
+    for row in suite.rows:
+        key = (row["stack"], row["plant"])
+        value = _score(row, spec)
+        if value is None:
+            continue
+        per_pair.setdefault(key, []).append(value)
+        raw = row.get(spec.column)
+        scored[key] = scored.get(key, 0) + int(value != raw)
+    if not per_pair:
+        return None
+    sgm = {key: shifted_geometric_mean(v, spec.shift) for key, v in per_pair.items()}
+    best = {}
+    for (_, plant), value in sgm.items():
+        best[plant] = min(best.get(plant, math.inf), value)
+    rows = []
+    for (stack, plant), value in sgm.items():
+        ratio = (value + spec.shift) / (best[plant] + spec.shift)
+        rows.append(
+            (
+                stack,
+                plant,
+                f"{ratio:.2f}",
+                _fmt(value),
+                str(len(per_pair[(stack, plant)])),
+                str(scored[(stack, plant)]),
+            )
+        )
+    unit = "" if spec.unit == "-" else f" {spec.unit}"
+    if spec.column.endswith("_us"):
+        note = "runs that failed before giving timings are left out"
+    else:
+        what = "no value" if spec.scored_on == "missing" else "runs without success"
+        tolerance = "the run's duration" if spec.tolerance is None else f"{_fmt(spec.tolerance)}{unit}"
+        note = f"failures ({what}) scored at {tolerance}"
+    return Table(
+        f"{suite.name}: {spec.title} [{spec.unit}], shifted geometric mean"
+        f" (shift {_fmt(spec.shift)}), 1.0 = best",
+        ("stack", "plant", "ratio", f"sgm [{spec.unit}]", "runs", "scored at tolerance"),
+        tuple(sorted(rows, key=lambda r: (r[1], float(r[2])))),
+        note,
+    )
+
+
+def _stage_stats(rows: Sequence[Mapping[str, Any]], stage: str) -> tuple[float, float, float] | None:
+    stats = [
+        r["timing_us"][stage]
+        for r in rows
+        if isinstance(r.get("timing_us"), Mapping) and stage in r["timing_us"]
+    ]
+    stats = [s for s in stats if all(isinstance(s.get(k), (int, float)) for k in ("median", "p99", "max"))]
+    if not stats:
+        return None
+    return (
+        statistics.median(s["median"] for s in stats),
+        statistics.median(s["p99"] for s in stats),
+        max(s["max"] for s in stats),
+    )
+
+
+def timing_table(suite: SuiteData) -> Table:
+    """Median, p99 and max compute per cycle, per stage, stack and plant [us]."""
+    rows = []
+    for stack, plant in suite.pairs():
+        group = [r for r in suite.rows if (r["stack"], r["plant"]) == (stack, plant)]
+        for stage in TIMING_STAGES:
+            stats = _stage_stats(group, stage)
+            if stats is not None:
+                rows.append((stack, plant, stage, *(_fmt(v) for v in stats)))
+    return Table(
+        f"{suite.name}: compute per cycle per stage [us] (median and p99: medians over runs; max: over runs)",
+        ("stack", "plant", "stage", "median", "p99", "max"),
+        tuple(rows),
+    )
+
+
+def timing_ratio_table(suite: SuiteData, baseline: str = BASELINE_STACK) -> Table:
+    """Median and p99 compute of each stack over the baseline stack's, per stage, on the same plant."""
+    columns = (("locomotion", 0), ("locomotion", 1), ("ik", 0), ("plant", 0), ("cycle", 0), ("cycle", 1))
+    rows = []
+    note = ""
+    for stack, plant in suite.pairs():
+        group = [r for r in suite.rows if (r["stack"], r["plant"]) == (stack, plant)]
+        base = [r for r in suite.rows if (r["stack"], r["plant"]) == (baseline, plant)]
+        cells = [stack, plant]
+        for stage, i in columns:
+            mine, ref = _stage_stats(group, stage), _stage_stats(base, stage)
+            cells.append(f"{mine[i] / ref[i]:.2f}" if mine and ref and ref[i] > 0 else "-")
+        rows.append(tuple(cells))
+    if not any(s == baseline for s, _ in suite.pairs()):
+        note = f"no {baseline} runs in this suite: no ratios"
+    return Table(
+        f"{suite.name}: compute per cycle relative to {baseline} (1.0 = same cost)",
+        ("stack", "plant", *(f"{stage} {'median' if i == 0 else 'p99'}" for stage, i in columns)),
+        tuple(rows),
+        note,
+    )
+
+
+def push_envelope(
+    suite: SuiteData, magnitude: str, direction: str, phase: str | None
+) -> dict[tuple[str, str], dict[float, float]]:
+    """Per (stack, plant), per direction [deg]: the largest impulse [N s] survived at every
+    phase, with every smaller impulse survived too (0 when the smallest already falls)."""
+    out: dict[tuple[str, str], dict[float, float]] = {}
+    for stack, plant in suite.pairs():
+        group = [r for r in suite.rows if (r["stack"], r["plant"]) == (stack, plant)]
+        by_dir: dict[float, dict[float, bool]] = {}
+        for r in group:
+            params = r["params"] or {}
+            if magnitude not in params or direction not in params:
+                continue
+            d, m = float(params[direction]), float(params[magnitude])
+            ok = bool(r["success"])
+            by_dir.setdefault(d, {})
+            by_dir[d][m] = by_dir[d].get(m, True) and ok
+        envelope = {}
+        for d, survived in sorted(by_dir.items()):
+            largest = 0.0
+            for m in sorted(survived):
+                if not survived[m]:
+                    break
+                largest = m
+            envelope[d] = largest
+        out[(stack, plant)] = envelope
+    return out
+
+
+def push_table(suite: SuiteData, envelope: Mapping[tuple[str, str], Mapping[float, float]]) -> Table:
+    """The push envelope as a table: stacks by direction."""
+    directions = sorted({d for env in envelope.values() for d in env})
+    rows = [
+        (stack, plant, *(_fmt(env.get(d)) for d in directions)) for (stack, plant), env in envelope.items()
+    ]
+    return Table(
+        f"{suite.name}: largest impulse survived at every phase [N s], per push direction [deg]",
+        ("stack", "plant", *(f"{d:g} deg" for d in directions)),
+        tuple(rows),
+        "0 deg = forward (+x), 90 deg = left (+y); every smaller impulse in the grid was survived too",
+    )
+
+
+def responsiveness_table(suite: SuiteData) -> Table:
+    """Reaction delays to a goal change [ms] per stack: median, max, and how many within a cycle."""
+    rows = []
+    for stack, plant in suite.pairs():
+        group = [r for r in suite.rows if (r["stack"], r["plant"]) == (stack, plant)]
+        cells = [stack, plant, str(len(group))]
+        for column in ("target_delay_s", "zmp_delay_s"):
+            values = [r[column] for r in group if r.get(column) is not None]
+            never = len(group) - len(values)
+            if values:
+                within = sum(v <= 1e-3 + 1e-9 for v in values)
+                cells += [
+                    _fmt(1e3 * statistics.median(values)),
+                    _fmt(1e3 * max(values)),
+                    f"{within}",
+                    str(never),
+                ]
+            else:
+                cells += ["-", "-", "0", str(never)]
+        rows.append(tuple(cells))
+    return Table(
+        f"{suite.name}: reaction delay to a goal change [ms]",
+        ("stack", "plant", "runs",
+         "target median", "target max", "target <= 1 cycle", "target never",
+         "ZMP median", "ZMP max", "ZMP <= 1 cycle", "ZMP never"),
+        tuple(rows),
+        "delay from the first cycle that sees the new goal to the first cycle where the footstep target "
+        "(target_x/y/yaw) or the ZMP command (zmp_des_x/y) differs by > 1e-6 m or rad from the same run "
+        "without the change; 0 ms = the same cycle",
+    )  # fmt: skip
+
+
+def goal_change_table(suite: SuiteData, x_path: str, y_path: str) -> Table:
+    """Per stack and second goal: the change-time window in which the goal was reached."""
+    rows = []
+    for stack, plant in suite.pairs():
+        group = [r for r in suite.rows if (r["stack"], r["plant"]) == (stack, plant)]
+        goals = list(dict.fromkeys((r["params"] or {}).get(y_path) for r in group))
+        for goal in goals:
+            sub = [r for r in group if (r["params"] or {}).get(y_path) == goal]
+            ok = sorted(float(r["params"][x_path]) for r in sub if r["success"])
+            fell = sorted(float(r["params"][x_path]) for r in sub if r["outcome"] == "fell")
+            reach = [r["time_to_reach_s"] for r in sub if r["success"] and r["time_to_reach_s"] is not None]
+            steps = [r["steps"] for r in sub if r["success"] and r["steps"] is not None]
+            rows.append((
+                stack, plant, str(goal), f"{len(ok)}/{len(sub)}",
+                f"{_fmt(fell[0])}" if fell else "-",
+                _fmt(statistics.median(reach)) if reach else "-",
+                _fmt(statistics.median(steps)) if steps else "-",
+            ))  # fmt: skip
+    return Table(
+        f"{suite.name}: per second goal, reached runs, first fall time and medians over reached runs",
+        ("stack", "plant", "second goal", "reached", "earliest change time that fell [s]",
+         "time to reach [s]", "steps"),
+        tuple(rows),
+    )  # fmt: skip
