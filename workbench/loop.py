@@ -106,6 +106,10 @@ def _loop(config, plant, locomotion, ik, progress) -> RunResult:
     standing_goal = obs.T_world_body
     wall0 = time.perf_counter()
     next_report = 1.0
+    settle = scenario.stop_when_settled
+    settle_after = scenario.last_event_time
+    last_goal = scenario.last_goal.pose
+    settled_since: float | None = None
     cycles = 0
     for k in range(n):
         c0 = clock()
@@ -162,6 +166,13 @@ def _loop(config, plant, locomotion, ik, progress) -> RunResult:
             next_report += 1.0
         if plant.fall.fell:
             break
+        if settle > 0.0 and t >= settle_after:
+            if command.swing is None and command.phase == 0 and _at_goal(obs, last_goal):
+                settled_since = t if settled_since is None else settled_since
+                if t - settled_since >= settle:
+                    break
+            else:
+                settled_since = None
     wall = time.perf_counter() - wall0
     timings = {"locomotion": t_loco[:cycles], "ik": t_ik[:cycles], "plant": t_plant[:cycles]}
     for name in sub_names:
@@ -184,6 +195,17 @@ def _loop(config, plant, locomotion, ik, progress) -> RunResult:
         stats=stats,
         final_body=obs.T_world_body,
         keyframes=list(plant.keyframes),
+    )
+
+
+def _at_goal(obs: Any, goal: Pose2) -> bool:
+    """Whether the mid-feet frame is within the reach tolerance of ``goal``."""
+    from workbench.metrics import REACH_TOLERANCE_DEG, REACH_TOLERANCE_M
+
+    body = obs.T_world_body
+    return (
+        math.hypot(body.x - goal.x, body.y - goal.y) <= REACH_TOLERANCE_M
+        and abs(math.degrees(wrap_angle(body.yaw - goal.yaw))) <= REACH_TOLERANCE_DEG
     )
 
 

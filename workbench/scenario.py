@@ -38,6 +38,7 @@ class Scenario:
     goals: tuple[Goal, ...]
     pushes: tuple[Push, ...] = ()
     description: str = ""
+    stop_when_settled: float = 0.0  # [s] end once stood still at the last goal this long; 0: never
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_times", [g.t for g in self.goals])
@@ -48,12 +49,18 @@ class Scenario:
         return self.goals[i].pose if i >= 0 else None
 
     @property
+    def last_event_time(self) -> float:
+        """When the last goal change or push is over [s]."""
+        ends = [self.goals[-1].t] + [p.t + p.duration for p in self.pushes]
+        return max(ends)
+
+    @property
     def last_goal(self) -> Goal:
         """The final goal of the schedule."""
         return self.goals[-1]
 
 
-SCENARIO_KEYS = ("name", "description", "duration", "goals", "pushes")
+SCENARIO_KEYS = ("name", "description", "duration", "goals", "pushes", "stop_when_settled")
 GOAL_KEYS = ("t", "x", "y", "yaw")
 PUSH_KEYS = ("t", "impulse", "duration")
 
@@ -134,7 +141,8 @@ def parse_scenario(data: Mapping[str, Any]) -> Scenario:
         push_duration = _number(p.get("duration", 0.1), f"{where}.duration", positive=True)
         pushes.append(Push(t, (jx, jy), push_duration))
     pushes.sort(key=lambda p: p.t)
-    return Scenario(name, duration, tuple(goals), tuple(pushes), description)
+    settle = _number(data.get("stop_when_settled", 0.0), "scenario.stop_when_settled", nonnegative=True)
+    return Scenario(name, duration, tuple(goals), tuple(pushes), description, settle)
 
 
 def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
@@ -147,4 +155,5 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
             {"t": g.t, "x": g.pose.x, "y": g.pose.y, "yaw": math.degrees(g.pose.yaw)} for g in scenario.goals
         ],
         "pushes": [{"t": p.t, "impulse": list(p.impulse), "duration": p.duration} for p in scenario.pushes],
+        "stop_when_settled": scenario.stop_when_settled,
     }

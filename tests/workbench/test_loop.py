@@ -86,3 +86,12 @@ def test_goal_change_just_before_touchdown_falls():
     _, _, summary = run_lipm("scenario.duration=12", goals_toml((0, 0.25, 0, 0), (2.36, 0.25, -0.25, -90)))
     assert summary["fell"]
     assert summary["fall_time_s"] > 2.36
+
+
+def test_run_stops_once_settled_at_the_last_goal():
+    """With stop_when_settled, a run ends after standing that long at its last goal."""
+    _, _, full = run_lipm("scenario.duration=12", goals_toml((0, 0.1, 0.0, 0.0)))
+    _, _, short = run_lipm("scenario.duration=12", "scenario.stop_when_settled=0.5", goals_toml((0, 0.1, 0.0, 0.0)))
+    assert short["goal_reached"] and short["steps"] == full["steps"]
+    assert short["sim_time_s"] == pytest.approx(full["time_to_reach_s"] + 0.5, abs=0.01)
+    assert short["sim_time_s"] < 6.0
