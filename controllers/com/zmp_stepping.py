@@ -81,6 +81,12 @@ class ZmpSteppingParams:
         2.0, "1/s", "rate at which the admittance offset decays back to zero", ge=0.0, le=100.0
     )
     admittance_limit: float = param(0.02, "m", "bound on each component of the admittance offset", gt=0.0)
+    stance_relative: bool = param(
+        True,
+        "-",
+        "blend/admittance: take the measured COM and CoP relative to the measured stance feet, "
+        "placed where the feet were commanded (a foot landing off its target does not drag the reference)",
+    )
 
     def __post_init__(self) -> None:
         if not self.min_swing_time < self.step_time:
@@ -117,6 +123,17 @@ def min_acceleration_step(x: float, v: float, target: float, remaining: float, h
     )
 
 
+class _Measured:
+    """The measured COM state and CoP a feedback scheme reads (see ``stance_relative``)."""
+
+    __slots__ = ("p_world_com", "v_world_com", "p_world_zmp")
+
+    def __init__(self) -> None:
+        self.p_world_com = (0.0, 0.0, 0.0)
+        self.v_world_com = (0.0, 0.0, 0.0)
+        self.p_world_zmp: tuple[float, float] | None = None
+
+
 @COM_STAGES.register("zmp-stepping")
 class ZmpStepping(ComStage):
     """The paper's continuous controller: closed-form ZMP law (11) and swing law (16)."""
@@ -132,6 +149,9 @@ class ZmpStepping(ComStage):
         self._floor = max(params.min_remaining_time, dt)
         self._sole_cx = 0.5 * (robot.sole.x_min + robot.sole.x_max)
         self._sole_cy = 0.5 * (robot.sole.y_min + robot.sole.y_max)
+        self._stance_relative = params.stance_relative and params.feedback in ("blend", "admittance")
+        self._measured = _Measured()
+        self._stance_feet: tuple[Foot, ...] = (Foot.LEFT, Foot.RIGHT)
         self._reset_state()
 
     def _reset_state(self) -> None:
@@ -176,14 +196,65 @@ class ZmpStepping(ComStage):
         c, s = math.cos(pose.yaw), math.sin(pose.yaw)
         return pose.x + c * self._sole_cx - s * self._sole_cy, pose.y + s * self._sole_cx + c * self._sole_cy
 
+    def _to_commanded(self, obs: Observation, x: float, y: float) -> tuple[float, float]:
+        """A measured world point moved with the stance feet onto where they were placed.
+
+        The reference lives in the IK's world, where the feet on the ground stand where they
+        were put down; the robot's feet land a few millimetres off their targets (swing
+        tracking, slip at touchdown). Compared in the world frame, that rigid offset reads
+        as a COM error, which the ``blend`` pull integrates into a steady drift of the
+        reference (3 cm/s for 1.5 mm at 2 % a cycle, seen on ``pybullet``), the ZMP law
+        fighting it until it saturates. Each foot on the ground maps the point from its
+        measured pose to its placed pose; the result is the mean over those feet.
+        """
+        ox = oy = 0.0
+        feet = self._stance_feet
+        for foot in feet:
+            meas, placed = obs.foot(foot), self._placed[foot]
+            dyaw = placed.yaw - meas.yaw
+            c, s = math.cos(dyaw), math.sin(dyaw)
+            lx, ly = x - meas.x, y - meas.y
+            ox += placed.x + c * lx - s * ly
+            oy += placed.y + s * lx + c * ly
+        k = 1.0 / len(feet)
+        return ox * k, oy * k
+
+    def _measured_in_commanded_frame(self, obs: Observation) -> _Measured:
+        """The measured COM state and CoP in the IK's world (see :meth:`_to_commanded`)."""
+        self._stance_feet = (self._swing.other,) if self._swing is not None else (Foot.LEFT, Foot.RIGHT)
+        px, py = self._to_commanded(obs, obs.p_world_com[0], obs.p_world_com[1])
+        vx, vy = obs.v_world_com[0], obs.v_world_com[1]
+        dyaw = 0.0
+        for foot in self._stance_feet:
+            dyaw += wrap_angle(self._placed[foot].yaw - obs.foot(foot).yaw)
+        dyaw /= len(self._stance_feet)
+        c, s = math.cos(dyaw), math.sin(dyaw)
+        m = self._measured
+        m.p_world_com = (px, py, obs.p_world_com[2])
+        m.v_world_com = (c * vx - s * vy, s * vx + c * vy, obs.v_world_com[2])
+        zmp = obs.p_world_zmp
+        m.p_world_zmp = None if zmp is None else self._to_commanded(obs, zmp[0], zmp[1])
+        return m
+
+    def _to_measured(self, obs: Observation, zmp: tuple[float, float]) -> tuple[float, float]:
+        """A point of the IK's world back in the measured world (first order in the offset)."""
+        fx, fy = self._to_commanded(obs, zmp[0], zmp[1])
+        return 2.0 * zmp[0] - fx, 2.0 * zmp[1] - fy
+
     def step(self, obs: Observation, plan: FootstepPlan) -> Command:
         ref = self.reference
-        ref.update(obs)
+        relative = self._stance_relative
+        ref.update(self._measured_in_commanded_frame(obs) if relative else obs)
         params = self.params
         t = obs.t
         zeta = self.zeta
         xi_x, xi_y = ref.capture_point()
-        left, right = obs.T_world_left, obs.T_world_right
+        # with stance_relative, the law works in the IK's world: the feet on the ground where
+        # they were placed, consistent with the reference state
+        if relative:
+            left, right = self._placed[0], self._placed[1]
+        else:
+            left, right = obs.T_world_left, obs.T_world_right
         sole = self._sole
         # the feet on the ground are held where they were put down (the IK's own poses),
         # not at their measured poses: fed back through the IK, the measured poses of
@@ -209,7 +280,7 @@ class ZmpStepping(ComStage):
                 support = plan.swing.other
             else:
                 support = swing.other
-            T_world_support = obs.foot(support)
+            T_world_support = self._placed[support] if relative else obs.foot(support)
             px, py = self.sole_centre(T_world_support)
             sx, sy = self.sole_centre(target)
             if self._t_touchdown is None:
@@ -256,7 +327,7 @@ class ZmpStepping(ComStage):
             phase=phase,
             p_world_com=(com_x, com_y, self.robot.com_height),
             v_world_com=(ref.vx, ref.vy, 0.0),
-            p_world_zmp=zmp,
+            p_world_zmp=self._to_measured(obs, zmp) if relative else zmp,
             T_world_left=T_world_left,
             T_world_right=T_world_right,
             z_left=z_left,

@@ -57,6 +57,12 @@ class PlacoIkParams:
     com_weight: float = param(100.0, "-", "weight of the COM task", gt=0.0)
     trunk_weight: float = param(1.0, "-", "weight of the trunk orientation task", gt=0.0)
     regularization: float = param(1e-5, "-", "weight of the regularisation task", gt=0.0)
+    momentum_weight: float = param(
+        0.0, "-", "weight of a centroidal angular momentum task regulating L to zero (0: none)", ge=0.0
+    )
+    momentum_mask: str = param(
+        "xy", "-", "axes of the angular momentum task (world frame)", choices=("xy", "xyz")
+    )
     velocity_limits: bool = param(True, "-", "enforce the URDF joint velocity limits per cycle")
     reset_iterations: int = param(400, "-", "solver iterations at reset to reach the standing posture", gt=0)
     reset_tolerance: float = param(
@@ -114,6 +120,11 @@ class WholeBodyKinematics:
         self.com_task = solver.add_com_task(self._p_com)
         self.trunk_task = solver.add_orientation_task(robot.trunk_frame, self._R_trunk)
         self.regularization_task = solver.add_regularization_task(params.regularization)
+        self.momentum_task = None
+        if params.momentum_weight > 0.0:
+            self.momentum_task = solver.add_centroidal_momentum_task(np.zeros(3))
+            self.momentum_task.configure("momentum", "soft", params.momentum_weight)
+            self.momentum_task.mask.set_axises(params.momentum_mask)
         self.com_task.configure("com", "soft", params.com_weight)
         self.trunk_task.configure("trunk", "soft", params.trunk_weight)
         self.solver = solver

@@ -1,4 +1,4 @@
-"""Walks on the pybullet plant that once fell: turns on the spot."""
+"""Walks on the pybullet plant that once fell: a turn on the spot, a backward diagonal with a turn."""
 
 from __future__ import annotations
 
@@ -31,3 +31,15 @@ def test_half_turn_on_the_spot_does_not_fall():
     assert max(abs(mid_x).max(), abs(mid_y).max()) < 0.06
     assert summary["stats"]["max_trunk_tilt_deg"] < 10.0
     assert math.isfinite(summary["zmp_tracking_rms_m"])
+
+
+def test_backward_diagonal_with_quarter_turn_reaches_its_goal():
+    """(-0.3, -0.3, -90 deg) from standing (it fell at 7.98 s) is reached without a fall."""
+    config = load_config(
+        None, ["plant.kind=pybullet", "scenario.duration=10.0", "scenario.goals=[{t=0,x=-0.3,y=-0.3,yaw=-90}]"]
+    )
+    summary = summarize(simulate(config), config)
+    assert not summary["fell"], summary["fall_reason"]
+    assert summary["goal_error_m"] < 0.01
+    assert summary["goal_error_deg"] < 2.0
+    assert summary["stats"]["max_trunk_tilt_deg"] < 10.0
