@@ -47,6 +47,45 @@ class Stage(ABC):
         return {}
 
 
+class PlacedFeet:
+    """Where each foot was last put down: the poses at which a stage commands grounded feet.
+
+    On a position-servoed robot a stage commands the feet on the ground where it put them
+    (the IK's own poses), not at their measured poses: fed back through the IK every
+    cycle, the measured pose of a loaded foot closes a loop through the servos, and the
+    feet creep (on ``pybullet`` a preview-control stance slid 12 mm in 0.2 s that way).
+    A swing starts from the placed pose of its foot, and its landing pose becomes the
+    foot's placed pose. On a plant that puts the feet exactly where commanded (``lipm``)
+    the placed and the measured poses are the same.
+    """
+
+    __slots__ = ("_poses",)
+
+    def __init__(self) -> None:
+        self._poses: list[Pose2] = [Pose2(0.0, 0.0, 0.0), Pose2(0.0, 0.0, 0.0)]
+
+    def reset(self, obs: Observation) -> None:
+        """Both feet placed where they are measured at the start of a run."""
+        self._poses = [obs.T_world_left, obs.T_world_right]
+
+    def put(self, foot: Foot, pose: Pose2) -> None:
+        """``foot`` was put down at ``pose`` (a touchdown)."""
+        self._poses[foot] = pose
+
+    def __getitem__(self, foot: Foot) -> Pose2:
+        return self._poses[foot]
+
+    @property
+    def left(self) -> Pose2:
+        """Placed pose of the left foot."""
+        return self._poses[Foot.LEFT]
+
+    @property
+    def right(self) -> Pose2:
+        """Placed pose of the right foot."""
+        return self._poses[Foot.RIGHT]
+
+
 class FootstepStage(Stage):
     """Discrete stage: which foot steps next, and where."""
 

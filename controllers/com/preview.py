@@ -53,11 +53,31 @@ swing foot follows the target every cycle.
 the footstep plan asks for one; its swing foot is latched from the start of the step (the
 reference commits to it), its touchdown time set ``step_time`` ahead. Lift-off comes at the
 end of the initial double support, postponed (and the touchdown with it, counted) until
-the commanded ZMP lies in the support sole. The swing foot follows the minimum-acceleration
-law (16) in x, y and yaw (:func:`~controllers.com.zmp_stepping.min_acceleration_step`) and
-``h sin^2(pi u)`` vertically; ``Command.touchdown`` is set in the cycle at whose end it lands.
-With no step due (the plan says standing) the reference ramps to the centre of the stance
-and stays there.
+the commanded ZMP lies ``liftoff_margin`` inside the support sole. The swing foot follows
+the minimum-acceleration law (16) in x, y and yaw
+(:func:`~controllers.com.zmp_stepping.min_acceleration_step`) and ``h sin^2(pi u)``
+vertically; its target follows the footstep plan until ``freeze_time`` before touchdown
+and is then held (counted), since a target moved in the last cycles is reached only with
+huge accelerations (on ``pybullet`` a 10 deg re-target 12 ms before touchdown threw the
+robot off the floor). ``Command.touchdown`` is set in the cycle at whose end it lands. With
+no step due (the plan says standing) the reference ramps to the centre of the stance and
+stays there.
+
+**On a robot** (position-servoed joints, ``pybullet``): the feet on the ground are
+commanded where they were put down (:class:`~controllers.base.PlacedFeet`), the swing
+starting from there, and the ZMP reference is built on those poses; the IK's COM target is
+the stage's own reference (:class:`~controllers.com.reference.ComReference`, the
+``feedback`` scheme). After a touchdown, the next step starts only once the landed foot is
+measured in contact (at most ``double_support_time`` later): until then the footstep stage
+has not re-anchored that foot and may name it again, and latched it would never be
+re-anchored (found on pybullet: the same foot was asked to step again and again; counted;
+immediate on ``lipm``).
+
+**Defaults** tuned on ``pybullet`` (``mighty``, paper_a and paper_b): ``weight_jerk``
+5e-6 (Kajita's 1e-6 walks too, with more ZMP saturation; 2e-5 fell) and
+``start_double_support_time`` 0.5 s (0.3 and 0.4 s fell at the start: from rest the
+reference ramps with no anticipation and the law saturates the ZMP at the sole edges, which
+the servoed robot follows late; 0.45-0.55 s walked).
 """
 
 from __future__ import annotations
@@ -69,8 +89,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from controllers.base import ComStage
-from controllers.com.reference import FEEDBACK_SCHEMES, ComReference
+from controllers.base import ComStage, PlacedFeet
+from controllers.com.reference import ComReference, FeedbackParams
 from controllers.com.zmp_stepping import min_acceleration_step
 from controllers.geometry import clip_to_sole, in_sole, project, support_polygon
 from controllers.params import ParameterError, check_range, param
@@ -203,8 +223,8 @@ def preview_gains(
 
 
 @dataclass(frozen=True)
-class PreviewParams:
-    """Parameters of the preview-control COM stage."""
+class PreviewParams(FeedbackParams):
+    """Parameters of the preview-control COM stage (the feedback settings first)."""
 
     preview_period: float = param(
         0.005,
@@ -215,7 +235,9 @@ class PreviewParams:
     preview_horizon: float = param(1.6, "s", "preview horizon N T (Kajita: 1.6 s)", gt=0.0)
     weight_zmp: float = param(1.0, "1/m^2", "Q_e, weight of the ZMP tracking error", gt=0.0)
     weight_state: float = param(0.0, "-", "Q_x, weight of the state increments (Kajita: 0)", ge=0.0)
-    weight_jerk: float = param(1e-6, "s^6/m^2", "R, weight of the jerk increments (Kajita: 1e-6)", gt=0.0)
+    weight_jerk: float = param(
+        5e-6, "s^6/m^2", "R, weight of the jerk increments (Kajita: 1e-6; 5e-6 tuned on pybullet)", gt=0.0
+    )
     hold_tail: bool = param(
         True, "-", "hold the reference past the horizon (adds the tail gains; translation-invariant)"
     )
@@ -227,10 +249,13 @@ class PreviewParams:
         0.1, "s", "initial double support of a step: the reference moves to the support sole", gt=0.0
     )
     start_double_support_time: float = param(
-        0.3, "s", "initial double support of a step that starts from standing (no anticipation)", gt=0.0
+        0.5, "s", "initial double support of a step that starts from standing (no anticipation)", gt=0.0
     )
     swing_height: float | None = param(
         None, "m", "apex h of the vertical swing profile h sin^2(pi u); default: the robot's", ge=0.0
+    )
+    freeze_time: float = param(
+        0.1, "s", "the swing foot's target is frozen this long before touchdown (0: never)", ge=0.0
     )
     liftoff_margin: float = param(
         0.0, "m", "lift-off once the commanded ZMP is this far inside the support sole", ge=0.0
@@ -238,17 +263,6 @@ class PreviewParams:
     max_predicted_steps: int = param(
         4, "-", "footsteps asked of the footstep stage past the current touchdown, at most", ge=0
     )
-    feedback: str = param("measured", "-", "COM state entering the law", choices=FEEDBACK_SCHEMES)
-    blend_gain: float = param(
-        0.02, "-", "share of the measured-minus-reference error removed per cycle (blend)", ge=0.0, le=1.0
-    )
-    admittance_gain: float = param(
-        0.5, "1/s", "gain k of the COM-target offset driven by desired-ZMP minus CoP (admittance)", ge=0.0
-    )
-    admittance_leak: float = param(
-        2.0, "1/s", "rate at which the admittance offset decays back to zero", ge=0.0, le=100.0
-    )
-    admittance_limit: float = param(0.02, "m", "bound on each component of the admittance offset", gt=0.0)
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -319,15 +333,8 @@ class PreviewControl(ComStage):
 
     def _reset_state(self) -> None:
         p = self.params
-        self.reference = ComReference(
-            p.feedback,
-            self.zeta,
-            self.dt,
-            p.blend_gain,
-            p.admittance_gain,
-            p.admittance_leak,
-            p.admittance_limit,
-        )
+        self.reference = ComReference.from_params(p, self.zeta, self.dt)
+        self.placed = PlacedFeet()  # where the feet were put down (commanded there)
         self._k = 0  # cycles since reset
         self._acc = [0.0, 0.0]  # cart-table accelerations (x, y) [m/s^2]
         self._jerk = [0.0, 0.0]  # jerk held over the current sample [m/s^3]
@@ -342,7 +349,7 @@ class PreviewControl(ComStage):
         self._t_hold = 0.0  # from when the current ramp starts
         self._swing_state = [0.0] * 6
         self._postponed = False
-        self._landed = False  # the last cycle ended with a touchdown
+        self._landed: Foot | None = None  # the foot whose touchdown no step followed yet
         self._ds = self.params.double_support_time  # initial double support of this step
         self._samples: np.ndarray | None = None  # (M, 2) reference on the preview grid
         self._t_samples = 0.0
@@ -353,10 +360,13 @@ class PreviewControl(ComStage):
         self.saturated_cycles = 0
         self.replans = 0
         self.predictions = 0
+        self.contact_waits = 0
+        self.targets_frozen = 0
 
     def reset(self, obs: Observation) -> None:
         self._reset_state()
         self.reference.reset(obs)
+        self.placed.reset(obs)
         self._hold = self._stance_centre(obs.T_world_left, obs.T_world_right)
         self._t_hold = obs.t
 
@@ -367,6 +377,8 @@ class PreviewControl(ComStage):
             "zmp_saturated_cycles": self.saturated_cycles,
             "zmp_reference_replans": self.replans,
             "footstep_predictions": self.predictions,
+            "touchdown_contact_wait_cycles": self.contact_waits,
+            "swing_target_frozen_cycles": self.targets_frozen,
         }
 
     @property
@@ -398,12 +410,13 @@ class PreviewControl(ComStage):
         """Breakpoints (t, x, y) of the piecewise-linear ZMP reference from the current state."""
         p = self.params
         ds, T_step = p.double_support_time, p.step_time
+        placed = self.placed
         knots = [(self._t_hold, *self._hold)]
         if self._mode == _STAND:
-            knots.append((self._t_hold + ds, *self._stance_centre(obs.T_world_left, obs.T_world_right)))
+            knots.append((self._t_hold + ds, *self._stance_centre(placed.left, placed.right)))
             return knots
         swing = self._swing
-        stance = [obs.T_world_left, obs.T_world_right]
+        stance = [placed.left, placed.right]
         support = self.sole_centre(stance[swing.other])
         knots.append((self._t_start + self._ds, *support))
         t_end = self._t_touchdown
@@ -503,10 +516,26 @@ class PreviewControl(ComStage):
 
     def _schedule(self, obs: Observation, plan: FootstepPlan, t: float) -> None:
         """Start, cancel or switch the step per the footstep plan (before lift-off)."""
-        landed, self._landed = self._landed, False
+        landed, self._landed = self._landed, None
+        if (
+            self._mode == _STAND
+            and landed is not None
+            and not obs.in_contact(landed)
+            and t - self._t_hold < self.params.double_support_time
+        ):
+            # the foot that has just landed is not measured on the ground yet, so the
+            # footstep stage has not re-anchored it and may name it again: a step latched
+            # now would keep it latched, never re-anchored (immediate on lipm; waits at
+            # most double_support_time)
+            self._landed = landed
+            self.contact_waits += 1
+            return
         if self._mode == _SWING:
             if plan.T_world_target is not None and plan.swing is self._swing:
-                self._target = plan.T_world_target
+                if self._t_touchdown - t > self.params.freeze_time + 1e-9:
+                    self._target = plan.T_world_target
+                elif plan.T_world_target != self._target:
+                    self.targets_frozen += 1
             return
         if plan.swing is None or plan.T_world_target is None:
             if self._mode == _DOUBLE:  # the plan withdrew the step
@@ -515,7 +544,7 @@ class PreviewControl(ComStage):
         if self._mode == _STAND:
             # a new step starts from where the reference is now (the support sole of the
             # step that just landed, or on the way to / at the centre of the stance)
-            from_rest = not landed  # not right after a touchdown
+            from_rest = landed is None  # not right after a touchdown
             if from_rest:
                 self._hold = self.reference_at(t)
                 self._t_hold = t
@@ -528,7 +557,7 @@ class PreviewControl(ComStage):
     def _liftoff(self, obs: Observation, t: float) -> None:
         self._mode = _SWING
         self._t_liftoff = t
-        pose = obs.foot(self._swing)
+        pose = self.placed[self._swing]
         self._swing_state = [pose.x, pose.y, pose.yaw, 0.0, 0.0, 0.0]
         self._replan_due = True
 
@@ -581,7 +610,8 @@ class PreviewControl(ComStage):
                     self._postponed = True
                     self.liftoffs_postponed += 1
                 self._t_touchdown = t + h + self.params.step_time - self._ds
-        T_world_left, T_world_right = left, right
+        # grounded feet are commanded where they were put down, not at their measured poses
+        T_world_left, T_world_right = self.placed.left, self.placed.right
         z_left = z_right = 0.0
         touchdown = False
         phase = Phase.DOUBLE
@@ -629,13 +659,14 @@ class PreviewControl(ComStage):
         )
         if touchdown:
             self.steps += 1
-            support = self.sole_centre(obs.foot(swing.other))
+            self.placed.put(swing, T_world_left if swing is Foot.LEFT else T_world_right)
+            support = self.sole_centre(self.placed[swing.other])
             self._mode = _STAND
             self._swing = None
             self._t_touchdown = None
             self._hold = support
             self._t_hold = t + h
-            self._landed = True
+            self._landed = swing
             self._replan_due = True
         return command
 

@@ -30,10 +30,31 @@ commanded ZMP; it (plus the admittance offset) is the COM target given to the IK
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Any
+
 from controllers.lipm import LipmStepper
+from controllers.params import param
 from controllers.types import Observation
 
 FEEDBACK_SCHEMES = ("measured", "reference", "blend", "admittance")
+
+
+@dataclass(frozen=True)
+class FeedbackParams:
+    """The feedback settings of a :class:`ComReference`, for a stage's parameters to inherit."""
+
+    feedback: str = param("measured", "-", "COM state entering the law", choices=FEEDBACK_SCHEMES)
+    blend_gain: float = param(
+        0.02, "-", "share of the measured-minus-reference error removed per cycle (blend)", ge=0.0, le=1.0
+    )
+    admittance_gain: float = param(
+        0.5, "1/s", "gain k of the COM-target offset driven by desired-ZMP minus CoP (admittance)", ge=0.0
+    )
+    admittance_leak: float = param(
+        2.0, "1/s", "rate at which the admittance offset decays back to zero", ge=0.0, le=100.0
+    )
+    admittance_limit: float = param(0.02, "m", "bound on each component of the admittance offset", gt=0.0)
 
 
 class ComReference:
@@ -79,6 +100,19 @@ class ComReference:
         self.x = self.y = self.vx = self.vy = 0.0
         self.offset_x = self.offset_y = 0.0
         self._zmp: tuple[float, float] | None = None
+
+    @classmethod
+    def from_params(cls, params: Any, zeta: float, dt: float) -> ComReference:
+        """A reference with the feedback settings of ``params`` (e.g. a :class:`FeedbackParams`)."""
+        return cls(
+            params.feedback,
+            zeta,
+            dt,
+            params.blend_gain,
+            params.admittance_gain,
+            params.admittance_leak,
+            params.admittance_limit,
+        )
 
     def reset(self, obs: Observation) -> None:
         """Start from the measured state, with no offset."""

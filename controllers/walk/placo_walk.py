@@ -29,15 +29,27 @@ trajectory's end, the COM at rest on the end support) a new goal is planned afre
 same goal, whenever PlaCo allows it (off by default: on a plant that follows the
 trajectory nothing changes, and a re-plan costs 10-25 ms).
 
-**Commands.** Each cycle the trajectory is sampled at the end of the cycle: COM position
-and velocity, feet poses (x, y, yaw and sole height) and, at mid-cycle, the ZMP
-(``get_p_world_ZMP``); the support phase is the trajectory's support at mid-cycle, and
-``touchdown`` is set in the last cycle of a single support (the swing foot is then put
-exactly on its footstep). PlaCo plans open loop from its own COM state; on a plant whose
-COM obeys the COM-ZMP model, the ZMP alone would let numerical drift grow as
-``exp(zeta t)``. The commanded ZMP therefore adds the usual DCM tracking term,
-``z = z_traj + k (xi_measured - xi_traj)`` (``dcm_gain`` ``k`` > 1 makes the DCM error decay
-at ``zeta (k - 1)``; 0 plays PlaCo's ZMP open loop), saturated into the current support
+**Commands.** Each cycle the trajectory is sampled: the swing foot's pose (x, y, yaw and
+sole height) at the end of the cycle, the ZMP and the support phase at mid-cycle
+(``get_p_world_ZMP``); ``touchdown`` is set in the last cycle of a single support (the
+swing foot is then put exactly on its footstep). The feet on the ground are commanded
+where they were put down (:class:`~controllers.base.PlacedFeet`: PlaCo's footsteps, since
+walks are planned from the placed feet), not at their measured poses. PlaCo plans open
+loop from its own COM state; on a plant whose COM obeys the COM-ZMP model, the ZMP alone
+would let numerical drift grow as ``exp(zeta t)``. The commanded ZMP therefore adds the
+usual DCM tracking term ``z = z_traj + k (xi - xi_traj)`` on the COM state of a
+:class:`~controllers.com.reference.ComReference` (the ``feedback`` scheme: the measured
+state, or a reference pulled towards it), which is integrated with that ZMP and is the
+COM target given to the IK: on a position-servoed robot (``pybullet``) the correction acts
+through the COM target, the only thing the IK follows (before, the IK got PlaCo's COM and
+the correction only changed the recorded ZMP, so ``dcm_gain`` changed nothing there).
+``dcm_gain`` ``k`` > 1 makes the DCM error decay at ``zeta (k - 1)``; 0 plays PlaCo's ZMP
+open loop. With ``blend``, the pull ``b`` towards the measured state and that decay balance
+at a reference-to-trajectory DCM error of about ``b / (zeta dt (k - 1))`` times the
+measured-to-reference one (a servo lag of a few mm): hence ``k = 3`` and ``b = 0.005`` here
+(with the 0.02 that suits zmp-stepping and ``k = 2`` the error reached 2 cm and the trunk
+tilted 25 deg on pybullet paper_a; k 3-5 with b 0.005-0.01 walked a, b and c). The ZMP is
+saturated into the current support
 polygon (counted).
 
 PlaCo prints from C++ (e.g. a warning about head frames when the robot loads); the
@@ -57,11 +69,12 @@ from dataclasses import dataclass
 import numpy as np
 import placo
 
-from controllers.base import LocomotionStage
+from controllers.base import LocomotionStage, PlacedFeet
+from controllers.com.reference import ComReference, FeedbackParams
 from controllers.geometry import clip_to_sole, in_sole, project, support_polygon
 from controllers.params import ControllerError, ParameterError, param
 from controllers.registry import LOCOMOTION_STAGES
-from controllers.types import Command, Foot, Observation, Phase, Pose2, wrap_angle
+from controllers.types import Command, Foot, Observation, Phase, Pose2, mid_pose, wrap_angle
 from robots import GRAVITY, RobotDescription
 
 _SIDE = {Foot.LEFT: placo.HumanoidRobot_Side.left, Foot.RIGHT: placo.HumanoidRobot_Side.right}
@@ -100,8 +113,12 @@ def planar(T: np.ndarray) -> tuple[Pose2, float]:
 
 
 @dataclass(frozen=True)
-class PlacoWalkParams:
-    """Parameters of the PlaCo walk (PlaCo's ``HumanoidParameters``, scaled to the robot)."""
+class PlacoWalkParams(FeedbackParams):
+    """Parameters of the PlaCo walk (PlaCo's ``HumanoidParameters``, scaled to the robot).
+
+    The feedback settings (first) choose the COM state the DCM tracking term reads, see
+    :mod:`controllers.com.reference`.
+    """
 
     single_support_time: float = param(0.7, "s", "single support duration (a step lasts ss + ds)", gt=0.0)
     double_support_time: float = param(0.1, "s", "double support between steps", ge=0.0)
@@ -121,7 +138,10 @@ class PlacoWalkParams:
     zmp_reference_weight: float = param(0.1, "-", "PlaCo's weight of the ZMP reference", gt=0.0)
     swing_height: float | None = param(None, "m", "walk_foot_height; default: the robot's", ge=0.0)
     foot_rise_ratio: float = param(0.2, "-", "walk_foot_rise_ratio of PlaCo's swing", ge=0.0, le=1.0)
-    dcm_gain: float = param(2.0, "-", "k in z = z_traj + k (xi - xi_traj) (0: PlaCo's ZMP open loop)", ge=0.0)
+    dcm_gain: float = param(3.0, "-", "k in z = z_traj + k (xi - xi_traj) (0: PlaCo's ZMP open loop)", ge=0.0)
+    blend_gain: float = param(
+        0.005, "-", "share of the measured-minus-reference error removed per cycle (blend)", ge=0.0, le=1.0
+    )
     replan_period: float = param(
         0.0, "s", "also re-plan periodically toward the same goal (0: only on goal changes)", ge=0.0
     )
@@ -204,9 +224,13 @@ class PlacoWalk(LocomotionStage):
             "zmp_saturated_cycles": 0,
         }
         self.plan_times_ms: list[float] = []
+        self.reference = ComReference.from_params(self.params, self.zeta, self.dt)
+        self.placed = PlacedFeet()  # where the feet were put down (commanded there)
 
     def reset(self, obs: Observation) -> None:
         self._reset_state()
+        self.reference.reset(obs)
+        self.placed.reset(obs)
         self._com_rest = (obs.p_world_com[0], obs.p_world_com[1])
 
     def stats(self) -> dict:
@@ -224,7 +248,7 @@ class PlacoWalk(LocomotionStage):
 
     def _arrived(self, obs: Observation, goal: Pose2) -> bool:
         left, right = self.targets(goal)
-        for pose, target in ((obs.T_world_left, left), (obs.T_world_right, right)):
+        for pose, target in ((self.placed.left, left), (self.placed.right, right)):
             dist, dyaw = pose.distance(target)
             if dist > self.params.goal_tolerance or dyaw > self._tol_yaw:
                 return False
@@ -232,7 +256,8 @@ class PlacoWalk(LocomotionStage):
 
     def first_swing(self, obs: Observation, goal: Pose2) -> Foot:
         """The foot that steps first: towards the goal's side, or its turn, or further."""
-        body = obs.T_world_body
+        placed = self.placed
+        body = mid_pose(placed.left, placed.right)
         _, lateral = body.inverse_apply(goal.x, goal.y)
         if abs(lateral) > 0.25 * self.w:
             return Foot.LEFT if lateral > 0.0 else Foot.RIGHT
@@ -240,8 +265,8 @@ class PlacoWalk(LocomotionStage):
         if abs(turn) > math.radians(5.0):
             return Foot.LEFT if turn > 0.0 else Foot.RIGHT
         left, right = self.targets(goal)
-        d_left = sum(obs.T_world_left.distance(left))
-        d_right = sum(obs.T_world_right.distance(right))
+        d_left = sum(placed.left.distance(left))
+        d_right = sum(placed.right.distance(right))
         return Foot.LEFT if d_left >= d_right else Foot.RIGHT
 
     def _configure(self, goal: Pose2) -> None:
@@ -249,15 +274,17 @@ class PlacoWalk(LocomotionStage):
         self.planner.configure(T_world(left), T_world(right))
 
     def _plan_fresh(self, obs: Observation, goal: Pose2, t: float) -> None:
-        """A new walk from the current stance, COM at rest."""
+        """A new walk from the placed feet, from the reference COM at rest."""
         self._configure(goal)
         swing = self.first_swing(obs, goal)
+        placed = self.placed
         with quiet_fds():
-            footsteps = self.planner.plan(_SIDE[swing], T_world(obs.T_world_left), T_world(obs.T_world_right))
+            footsteps = self.planner.plan(_SIDE[swing], T_world(placed.left), T_world(placed.right))
             supports = placo.FootstepsPlanner.make_supports(
                 footsteps, t, True, self.parameters.has_double_support(), True
             )
-            com = np.array([obs.p_world_com[0], obs.p_world_com[1], self.robot.com_height])
+            ref = self.reference
+            com = np.array([ref.x, ref.y, self.robot.com_height])
             self.trajectory = self.wpg.plan(supports, com, t)
         self.counts["placo_plans"] += 1
         self._new_trajectory(t)
@@ -342,6 +369,8 @@ class PlacoWalk(LocomotionStage):
         t0 = clock()
         t = obs.t
         h = self.dt
+        ref = self.reference
+        ref.update(obs)
         self._update_plan(obs, goal, t)
         t1 = clock()
         if t1 - t0 > 1_000_000:
@@ -354,8 +383,6 @@ class PlacoWalk(LocomotionStage):
         else:
             t_end = min(t + h, traj.t_end)
             phase = self._phase(t + 0.5 * h)
-            p_com = traj.get_p_world_CoM(t_end)
-            v_com = traj.get_v_world_CoM(t_end)
             z_traj = traj.get_p_world_ZMP(t + 0.5 * h, zeta)
             T_left, z_left = planar(traj.get_T_world_left(t_end))
             T_right, z_right = planar(traj.get_T_world_right(t_end))
@@ -375,26 +402,32 @@ class PlacoWalk(LocomotionStage):
                         T_left, z_left = landing, 0.0
                     else:
                         T_right, z_right = landing, 0.0
+            # the feet on the ground where they were put down (PlaCo's footsteps, planned
+            # from the placed feet), not at their measured poses
+            placed = self.placed
             if support is not None:
-                # the support foot stays where it is
                 if support is Foot.LEFT:
-                    T_left, z_left = left, 0.0
+                    T_left, z_left = placed.left, 0.0
                 else:
-                    T_right, z_right = right, 0.0
+                    T_right, z_right = placed.right, 0.0
             else:
-                T_left, T_right, z_left, z_right = left, right, 0.0, 0.0
+                T_left, T_right, z_left, z_right = placed.left, placed.right, 0.0, 0.0
             k = self.params.dcm_gain
-            # the measured DCM at the start of the cycle against the trajectory's
+            # the reference DCM at the start of the cycle against the trajectory's; the
+            # reference is integrated with the commanded ZMP and is the IK's COM target
             c0 = traj.get_p_world_CoM(t)
             v0 = traj.get_v_world_CoM(t)
-            ex = obs.p_world_com[0] + obs.v_world_com[0] / zeta - (c0[0] + v0[0] / zeta)
-            ey = obs.p_world_com[1] + obs.v_world_com[1] / zeta - (c0[1] + v0[1] / zeta)
+            xi_x, xi_y = ref.capture_point()
+            ex = xi_x - (c0[0] + v0[0] / zeta)
+            ey = xi_y - (c0[1] + v0[1] / zeta)
             zx, zy = float(z_traj[0]) + k * ex, float(z_traj[1]) + k * ey
             zmp = self._saturate(support, left, right, zx, zy)
+            ref.integrate(zmp)
+            com_x, com_y = ref.com_target()
             command = Command(
                 phase=phase,
-                p_world_com=(float(p_com[0]), float(p_com[1]), self.robot.com_height),
-                v_world_com=(float(v_com[0]), float(v_com[1]), 0.0),
+                p_world_com=(com_x, com_y, self.robot.com_height),
+                v_world_com=(ref.vx, ref.vy, 0.0),
                 p_world_zmp=zmp,
                 T_world_left=T_left,
                 T_world_right=T_right,
@@ -407,6 +440,7 @@ class PlacoWalk(LocomotionStage):
             )
             if touchdown:
                 self.counts["touchdowns"] += 1
+                placed.put(swing, landing)
         t2 = clock()
         self.sub_timings_ns["placo_plan"] = t1 - t0
         self.sub_timings_ns["placo_sample"] = t2 - t1
@@ -426,17 +460,19 @@ class PlacoWalk(LocomotionStage):
     def _stand(self, obs: Observation) -> Command:
         """No walk under way: hold the COM where the last walk left it (DCM regulator)."""
         cx, cy = self._com_rest if self._com_rest is not None else obs.p_world_com[:2]
-        zeta, k = self.zeta, max(self.params.dcm_gain, 2.0)
-        xi_x = obs.p_world_com[0] + obs.v_world_com[0] / zeta
-        xi_y = obs.p_world_com[1] + obs.v_world_com[1] / zeta
+        k = max(self.params.dcm_gain, 2.0)
+        ref = self.reference
+        xi_x, xi_y = ref.capture_point()
         zmp = self._saturate(
             None, obs.T_world_left, obs.T_world_right, cx + k * (xi_x - cx), cy + k * (xi_y - cy)
         )
+        ref.integrate(zmp)
+        com_x, com_y = ref.com_target()
         return Command(
             phase=Phase.DOUBLE,
-            p_world_com=(cx, cy, self.robot.com_height),
-            v_world_com=(0.0, 0.0, 0.0),
+            p_world_com=(com_x, com_y, self.robot.com_height),
+            v_world_com=(ref.vx, ref.vy, 0.0),
             p_world_zmp=zmp,
-            T_world_left=obs.T_world_left,
-            T_world_right=obs.T_world_right,
+            T_world_left=self.placed.left,
+            T_world_right=self.placed.right,
         )

@@ -154,3 +154,30 @@ def test_swing_foot_lands_on_target_and_alternates():
     feet = [f["foot"] for f in summary["footsteps"]]
     assert set(feet) == {Foot.LEFT.label, Foot.RIGHT.label}
     assert summary["stats"]["zmp_saturated_cycles"] < 0.05 * len(result.trace)
+
+
+def test_walks_on_pybullet_with_the_placo_ik():
+    """5 s of paper_a on pybullet: no fall, the plant's feedback reaches the stage, feet held."""
+    pytest.importorskip("pybullet")
+    pytest.importorskip("placo")
+    from workbench.config import load_config
+    from workbench.loop import simulate
+    from workbench.metrics import COL, summarize
+
+    config = load_config(
+        f"{SCENARIOS}/paper_a.toml",
+        ["plant.kind=pybullet", "locomotion.kind=preview", "scenario.duration=5.0"],
+    )
+    assert config.locomotion["feedback"] == "blend"  # the plant's suggestion, taken by the stage
+    result = simulate(config)
+    summary = summarize(result, config)
+    assert not summary["fell"], summary["fall_reason"]
+    assert summary["steps"] >= 4
+    assert summary["stats"]["max_trunk_tilt_deg"] < 5.0
+    # the grounded feet stay where they were put: no creep in the first double support
+    trace = result.trace
+    before_liftoff = trace[:, COL["t"]] < 0.4
+    for foot in ("left", "right"):
+        for axis in ("x", "y"):
+            column = trace[before_liftoff, COL[f"{foot}_{axis}"]]
+            assert np.ptp(column) < 0.002, (foot, axis)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 
 from controllers.params import ParameterError
@@ -74,3 +76,44 @@ def test_bad_dcm_gain_names_the_value():
     """A DCM gain in (0, 1] would not stabilise: refused, naming the value."""
     with pytest.raises(ParameterError, match="dcm_gain = 0.5"):
         PlacoWalkParams(dcm_gain=0.5)
+
+
+def test_dcm_gain_moves_the_com_target(mighty):
+    """The DCM tracking term acts through the COM target (the only input a servoed robot follows)."""
+    dt = 0.001
+    targets = []
+    for gain in (2.0, 5.0):
+        stage = PlacoWalk(PlacoWalkParams(dcm_gain=gain), mighty, dt)
+        plant = LipmPlant(LipmParams(), mighty, dt)
+        w = mighty.rail_half_width
+        obs = plant.reset(Pose2(0.0, w, 0.0), Pose2(0.0, -w, 0.0))
+        stage.reset(obs)
+        stage.step(obs, Pose2(0.3, 0.0, 0.0))
+        pushed = dataclasses.replace(obs, t=dt, v_world_com=(0.05, 0.02, 0.0))  # off the trajectory
+        targets.append(stage.step(pushed, Pose2(0.3, 0.0, 0.0)).p_world_com)
+    assert targets[0][0] != pytest.approx(targets[1][0], abs=1e-9)
+    assert targets[0][1] != pytest.approx(targets[1][1], abs=1e-9)
+
+
+def test_walks_on_pybullet_with_the_placo_ik():
+    """5 s of paper_a on pybullet: no fall, trunk upright, CoP near the commanded ZMP.
+
+    With PlaCo's COM given to the IK (the DCM term only in the recorded ZMP) the same
+    5 s had 43 mm of ZMP RMS and the walk fell at 5.9 s.
+    """
+    pytest.importorskip("pybullet")
+    from workbench.config import load_config
+    from workbench.loop import simulate
+    from workbench.metrics import summarize
+
+    config = load_config(
+        f"{SCENARIOS}/paper_a.toml",
+        ["plant.kind=pybullet", "locomotion.kind=placo-walk", "scenario.duration=5.0"],
+    )
+    assert config.locomotion["feedback"] == "blend"  # the plant's suggestion, taken by the stage
+    result = simulate(config)
+    summary = summarize(result, config)
+    assert not summary["fell"], summary["fall_reason"]
+    assert summary["steps"] >= 4
+    assert summary["stats"]["max_trunk_tilt_deg"] < 5.0
+    assert summary["zmp_tracking_rms_m"] < 0.025
