@@ -106,11 +106,11 @@ def cmd_list(args: argparse.Namespace) -> int:
 def _print_tallies(rows: list[dict]) -> None:
     from workbench.suites.tally import tally
 
-    print(f"  {'stack':14s} {'plant':10s} {'runs':>5s} {'success':>8s} {'fell':>5s} {'failed':>6s} {'wall/run':>9s}")
+    print(f"  {'stack':18s} {'plant':10s} {'runs':>5s} {'success':>8s} {'fell':>5s} {'failed':>6s} {'wall/run':>9s}")
     for t in tally(rows):
         wall = f"{t.median_wall_s:.2f} s" if t.median_wall_s is not None else "-"
         print(
-            f"  {t.stack:14s} {t.plant:10s} {t.runs:5d} {100 * t.success_rate:7.1f}% {t.fell:5d} {t.failed:6d} {wall:>9s}"
+            f"  {t.stack:18s} {t.plant:10s} {t.runs:5d} {100 * t.success_rate:7.1f}% {t.fell:5d} {t.failed:6d} {wall:>9s}"
         )
 
 
