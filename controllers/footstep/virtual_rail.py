@@ -95,6 +95,9 @@ class VirtualRailParams:
     reach_margin: float = param(
         0.005, "m", "time-aware region: the ZMP is assumed this far inside the support sole", ge=0.0
     )
+    freeze_time: float = param(
+        0.0, "s", "the swing target stops moving this long before touchdown (0: re-evaluated to the end)", ge=0.0
+    )
 
 
 class StepRegion:
@@ -177,6 +180,7 @@ class VirtualRail(FootstepStage):
         self._anchor: list[Pose2 | None] = [None, None]
         self._cache_key: tuple | None = None
         self._cache_plan: FootstepPlan | None = None
+        self._frozen: FootstepPlan | None = None  # the latched foot's last plan
         self._goal: Pose2 | None = None  # goal of the last plan() call, for predict()
         self._predictions: dict[tuple, FootstepPlan] = {}
         self.evaluations = 0  # cold evaluations (cache misses)
@@ -341,6 +345,15 @@ class VirtualRail(FootstepStage):
         self._update_anchors(obs, swing_latched)
         self._goal = goal
         left, right = self._anchor
+        frozen = self._frozen
+        if (
+            frozen is not None
+            and swing_latched is frozen.swing
+            and time_to_touchdown is not None
+            and time_to_touchdown < self.params.freeze_time
+        ):
+            return frozen
+        self._frozen = None
         key = (goal, left, right, swing_latched)
         if key == self._cache_key:
             plan = self._cache_plan
@@ -356,6 +369,8 @@ class VirtualRail(FootstepStage):
             if not self.centre_in_box(stance[plan.swing.other], plan.T_world_target, plan.swing, box):
                 self.constrained += 1
                 plan = self.decide(goal, left, right, plan.swing, capture=(xi, time_to_touchdown))
+        if swing_latched is not None:
+            self._frozen = plan
         return plan
 
     # -- time-aware region ------------------------------------------------------------------

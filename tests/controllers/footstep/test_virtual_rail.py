@@ -250,3 +250,20 @@ def test_latched_swing_foot_grazing_the_floor_does_not_move_the_rails(rail, migh
     # once it has landed (not latched any more) the same contact re-anchors the rails
     landed = rail.plan(grazing, goal, None, None)
     assert landed.T_world_target != plan.T_world_target
+
+
+def test_freeze_time_holds_the_target_before_touchdown(mighty):
+    """With freeze_time, a goal change in the last part of a swing no longer moves the target."""
+    from controllers.types import Observation
+
+    rail = VirtualRail(VirtualRailParams(freeze_time=0.1), mighty, 0.001)
+    left, right = stance(mighty)
+    obs = Observation(0.0, (0.0, 0.0, 0.26), (0.0, 0.0, 0.0), left, right, 0.02, 0.0, False, True)
+    rail.reset(obs)
+    early = rail.plan(obs, Pose2(0.5, 0.0, 0.0), Foot.LEFT, 0.3)
+    held = rail.plan(obs, Pose2(0.5, 0.0, 0.0), Foot.LEFT, 0.09)
+    late = rail.plan(obs, Pose2(0.0, 0.3, 0.0), Foot.LEFT, 0.05)
+    assert held.T_world_target == early.T_world_target == late.T_world_target
+    moved = VirtualRail(VirtualRailParams(), mighty, 0.001)
+    moved.reset(obs)
+    assert moved.plan(obs, Pose2(0.0, 0.3, 0.0), Foot.LEFT, 0.05).T_world_target != early.T_world_target
