@@ -2,9 +2,10 @@
 
 Model and QP (per horizontal axis, the LIPM with jerk input, :mod:`controllers.mpc.prediction`)
 -------------------------------------------------------------------------------------------
-Decision variables: the jerks ``U_x, U_y`` over the N samples and the positions ``F_x, F_y``
-of the previewed footsteps that support at least one sample of the horizon (usually two
-with a 1.6 s horizon and 0.8 s steps), ordered ``[U_x, F_x, U_y, F_y]``. Cost::
+Decision variables (as in Herdt et al.): the jerks ``U_x, U_y`` over the N samples and the
+positions ``F_x, F_y`` of the previewed footsteps that support at least one sample of the
+horizon (usually two with a 1.6 s horizon and 0.8 s steps). The solver sees them through an
+exact change of variables, ordered ``[E_x, F_x, E_y, F_y]`` (see "Conditioning"). Cost::
 
     alpha/2 sum w_j |v_j - v_ref_j|^2 + beta/2 sum w_j |z_j - r_j|^2 + gamma/2 sum w_j |u_j|^2
 
@@ -26,11 +27,33 @@ Constraints, all linear because every yaw is fixed before the QP:
   foot's frame and mirrored for the right foot (the robot's by default), rotated by the
   previous foot's yaw.
 
+- Optional (``terminal_constraint = "capture"``, a deviation, off by default): the capture
+  point ``x + xd / zeta`` at the last sample inside that sample's support, shrunk by
+  ``zmp_margin``, so that every accepted plan ends capturable (0-step) instead of letting
+  the COM diverge past the horizon. Measured: it does not change the paper scenarios and
+  helps only marginally against pushes (see "Known limitations"), hence off.
+
 Sample grid: the samples lie on the grid ``t_origin + j T`` of the current step (its
 start), so that with phase durations that are multiples of ``T`` every support switch falls
-on a sample; the first interval is the time to the next grid point (at least
-``min_first_interval``), the others ``T``. Re-planning every 0.1 s on that grid is the
-original scheme; re-planning more often shortens the first interval.
+on a sample; the first interval is the time to the next grid point, however short (one
+cycle at least), the others ``T``. Re-planning every 0.1 s on that grid is the original
+scheme; re-planning more often shortens the first interval, so that each problem is the
+previous one restricted to its remaining time (the previous plan stays feasible). An
+earlier version skipped a grid point closer than 10 ms, merging two intervals under one
+jerk: the previous plan was then not representable, and with re-planning every 1 or 2 ms
+(one solve in ten inside that window) the COM drifted to the edge of the soles and fell
+on ``paper_a``.
+
+Conditioning (an exact reformulation, same optimum): in the jerks the problem is badly
+scaled (weights 1 / 1e-6 / 1e-5, a ZMP row's entries spanning 1e-3 to 1 over the horizon)
+and OSQP needed ~500 iterations (median, up to 2900) and sometimes reported a feasible
+problem as primal infeasible. The solver's variables are instead the COM-ZMP offsets
+``e_j = xdd_j / zeta^2`` [m] at the samples and the footstep positions [m]:
+``u_j = zeta^2 (e_j - e_{j-1}) / d_j`` with ``e_0`` the current offset (a bidiagonal,
+invertible map, :func:`offset_map`), and the objective is scaled so that its Hessian's
+largest diagonal entry is ``OBJECTIVE_SCALE`` (1). OSQP then takes ~75 iterations (median,
+at most ~225) with the same tolerance. :meth:`HerdtQp.jerks` maps a solution back. The
+products that depend on the grid only are cached (:func:`_offset_prediction`).
 
 Step timeline and orientation
 -----------------------------
@@ -53,7 +76,10 @@ a step needs is itself a velocity error, so the QP prefers the narrowest steps, 
 robot does not reach the paper's goals. ``mean`` (the default) tracks instead the COM's
 mean velocity over the ``velocity_window_steps`` steps before each sample (one gait
 period, two steps, by default; past positions are measured ones), which the periodic sway
-does not affect; everything else is unchanged.
+does not affect, against the reference's own mean over the same window (the reference
+followed so far, zero while standing, then the previewed one: :func:`window_reference`),
+so that starting or turning is not a velocity deficit the COM must make up for; everything
+else is unchanged.
 
 Velocity reference from the goal
 --------------------------------
@@ -85,16 +111,27 @@ the ZMP centred between the soles. It walks again when the goal moves beyond
 ``start_tolerance`` or ``start_tolerance_yaw``.
 
 Reference between solves: each successful solve restarts the reference from the measured
-COM position and velocity, with the acceleration ``zeta^2 (x - z)`` of the last applied ZMP
-(so that the ZMP is continuous); between solves the reference is the LIPM integrated with
-the planned jerk, and the commanded ZMP is its value at mid-cycle. A solve that fails
-(status not solved, error, non-finite) keeps the previous plan and is counted.
+COM position and velocity, with the acceleration ``zeta^2 (x - z)`` where ``z`` is the ZMP
+*now*: the last applied (measured) ZMP, which held over the last cycle and so stands for
+its middle, advanced by the planned ZMP change over the half cycle since. (Restarting from
+the applied ZMP alone set the ZMP back by half a cycle at every solve: negligible every
+0.1 s, but re-planning every cycle it made the ZMP move at half the planned rate and fell on
+``paper_a`` at 0.92 s.) Between solves the reference is the LIPM integrated with the
+planned jerk, and the commanded ZMP is its value at mid-cycle. A solve that fails (status
+not solved, error, non-finite) keeps the previous plan and is counted.
 
-Known limitations: no terminal (capture) constraint, as in the original: with the
-original 0.1 s re-planning a lateral push of ~0.02 m/s just before lift-off can leave the
-QP feasible yet the COM divergent (10 ms re-planning recovers); re-planning every 1 ms
-cycle currently falls on ``paper_a`` (5 ms and 10 ms walk); OSQP needs hundreds of
-iterations on this ill-conditioned QP (weights 1 / 1e-6 / 1e-5).
+Disturbances (a tuning of the original's fixed period): besides every ``replan_period``, a
+solve runs at once when the measured capture point is farther than ``replan_tolerance``
+from the reference's (a push; counted as ``disturbance_solves``). With the 0.1 s period
+alone a 0.01 m/s lateral push 150 ms into the first double support was answered 50 ms
+later, when one jerk per axis remained before lift-off, too little to bring the capture
+point back: the robot fell; answered at once it absorbs 0.1 m/s.
+
+Known limitations: the cost (velocity tracking dominant, little sway) puts the capture
+point at lift-off within a few millimetres of the viable set's edge on this robot
+(``zeta T_ss`` = 4.3 against HRP-2's 2.5): a 0.01 m/s lateral push towards the swing side
+50 ms before lift-off topples it even when re-planning every cycle, with or without the
+terminal constraint (which rescues 0.005 m/s).
 
 Scaling from HRP-2 (digest: Herdt et al. 2010, jrl-walkgen) to the bundled robot
 ---------------------------------------------------------------------------------
@@ -117,6 +154,7 @@ import bisect
 import math
 import time
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -162,6 +200,13 @@ class HerdtMpcParams:
         "the last step period",
         choices=("mean", "instant"),
     )
+    terminal_constraint: str = param(
+        "none",
+        "-",
+        "'capture': the capture point at the last sample inside its support sole (a deviation, "
+        "module docstring); 'none': the original",
+        choices=("capture", "none"),
+    )
     weight_zmp: float = param(1e-6, "-", "beta: ZMP centring weight (Herdt: 1e-6)", gt=0.0)
     weight_jerk: float = param(1e-5, "-", "gamma: jerk weight (Herdt: 1e-5)", gt=0.0)
     zmp_margin: float = param(0.005, "m", "the ZMP is kept this far inside the soles", ge=0.0)
@@ -180,8 +225,12 @@ class HerdtMpcParams:
     replan_period: float = param(
         0.1, "s", "time between QP solves (0.1 s in the original; the cycle for every cycle)", gt=0.0
     )
-    min_first_interval: float = param(
-        0.01, "s", "shortest first sample interval (a closer grid point is skipped)", gt=0.0
+    replan_tolerance: float = param(
+        0.002,
+        "m",
+        "re-plan at once when the measured capture point is this far from the reference's "
+        "(a disturbance), not at the next period",
+        gt=0.0,
     )
     solver: str = param(
         "osqp", "-", "QP back-end: a qpsolvers name or casadi-PLUGIN (see controllers.mpc.qp)"
@@ -256,7 +305,12 @@ class StepPreview:
 
 @dataclass
 class HerdtQp:
-    """The matrices of one solve and what is needed to read and check its solution."""
+    """The matrices of one solve and what is needed to read and check its solution.
+
+    The solver's variables ``y = [E_x, F_x, E_y, F_y]`` are the COM-ZMP offsets
+    ``e_j = xdd_j / zeta^2`` at the samples and the footstep positions, all in metres
+    (module docstring, "Conditioning"); the jerks are ``U = T_e E + t`` per axis.
+    """
 
     P: np.ndarray
     q: np.ndarray
@@ -269,19 +323,39 @@ class HerdtQp:
     steps: tuple[StepPreview, ...]  # previewed footsteps in order (known ones included)
     variables: tuple[int, ...]  # footstep numbers that are decision variables, in order
     support_pose: Pose2 | None  # stance foot the first footstep is relative to
-    v_ref: np.ndarray  # (N, 2) [m/s]
+    v_ref: np.ndarray  # (N, 2) [m/s], the tracked reference (the window mean with 'mean')
     zeta: float
     x0: np.ndarray | None = None  # warm start
+    v_preview: np.ndarray | None = None  # (N, 2) [m/s], the previewed reference over the intervals
 
     @property
     def n_jerk(self) -> int:
         """Number of samples N."""
         return len(self.intervals)
 
+    def jerks(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Jerks along x and y [m/s^3] over the N intervals, from the solver variables ``x``."""
+        n, m = self.n_jerk, len(self.variables)
+        z2 = self.zeta * self.zeta
+        d = np.asarray(self.intervals)
+        out = []
+        for c, e in ((self.c_x, x[:n]), (self.c_y, x[n + m : 2 * n + m])):
+            previous = np.concatenate(([c[2] / z2], e[:-1]))
+            out.append(z2 * (e - previous) / d)
+        return out[0], out[1]
+
+    def variables_from(self, ux: np.ndarray, uy: np.ndarray, fx: np.ndarray, fy: np.ndarray) -> np.ndarray:
+        """Solver variables of jerks ``ux, uy`` and footstep positions ``fx, fy`` (:meth:`jerks` inverted)."""
+        z2 = self.zeta * self.zeta
+        d = np.asarray(self.intervals)
+        ex = self.c_x[2] / z2 + np.cumsum(d * ux) / z2
+        ey = self.c_y[2] / z2 + np.cumsum(d * uy) / z2
+        return np.concatenate((ex, fx, ey, fy))
+
     def unpack(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[int, Pose2]]:
         """Jerks along x and y [m/s^3] and every previewed footstep pose by number."""
         n, m = self.n_jerk, len(self.variables)
-        ux, uy = x[:n], x[n + m : 2 * n + m]
+        ux, uy = self.jerks(x)
         fx, fy = x[n : n + m], x[2 * n + m :]
         poses = {}
         col = {index: i for i, index in enumerate(self.variables)}
@@ -310,6 +384,61 @@ def _sole_rows(yaw: float, sole: Sole, margin: float) -> tuple[np.ndarray, np.nd
     return normals, bounds
 
 
+@lru_cache(maxsize=256)
+def offset_map(intervals: tuple[float, ...], zeta: float) -> tuple[np.ndarray, np.ndarray]:
+    """Jerks from COM-ZMP offsets: ``U = T E + t xdd_0`` per axis (cached on the grid).
+
+    ``u_j = zeta^2 (e_j - e_{j-1}) / d_j`` with ``e_0 = xdd_0 / zeta^2`` the current offset.
+
+    Returns:
+        ``(T, t)``: the (N, N) lower-bidiagonal map and the (N,) column of ``xdd_0``.
+    """
+    d = np.asarray(intervals)
+    z2 = zeta * zeta
+    T = np.diag(z2 / d) - np.diag(z2 / d[1:], -1)
+    t = np.zeros(len(d))
+    t[0] = -1.0 / d[0]
+    T.flags.writeable = False
+    t.flags.writeable = False
+    return T, t
+
+
+@dataclass(frozen=True)
+class _OffsetPrediction:
+    """Grid-only products of the offset formulation (cached): ``M U = (M T) E + (M t) xdd_0``."""
+
+    T: np.ndarray  # (N, N) jerks from offsets
+    t: np.ndarray  # (N,) jerks from xdd_0
+    Zu: np.ndarray  # ZMP rows on E
+    zt: np.ndarray  # ZMP column of xdd_0
+    Vu: np.ndarray  # instantaneous velocity rows on E
+    vt: np.ndarray
+    Cu: np.ndarray  # (N,) capture point at the last sample, on E
+    ct: float
+    Cs: np.ndarray  # (3,) capture point at the last sample, on the initial state
+    H_jerk: np.ndarray  # T' W T, W = diag(d / T_s)
+    w: np.ndarray  # (N,) sample weights d / T_s
+
+
+@lru_cache(maxsize=256)
+def _offset_prediction(
+    intervals: tuple[float, ...], zeta: float, sampling_period: float
+) -> _OffsetPrediction:
+    """The grid-only products of the offset formulation for ``intervals`` [s] (cached)."""
+    pr = prediction(intervals, zeta)
+    T, t = offset_map(intervals, zeta)
+    w = np.asarray(intervals) / sampling_period
+    cu = pr.Ppu[-1] + pr.Pvu[-1] / zeta
+    return _OffsetPrediction(
+        T=T, t=t, Zu=pr.Pzu @ T, zt=pr.Pzu @ t, Vu=pr.Pvu @ T, vt=pr.Pvu @ t,
+        Cu=cu @ T, ct=float(cu @ t), Cs=pr.Pps[-1] + pr.Pvs[-1] / zeta, H_jerk=T.T @ (w[:, None] * T), w=w,
+    )  # fmt: skip
+
+
+OBJECTIVE_SCALE = 1.0
+"""Largest diagonal entry of the solver's Hessian after the objective is scaled (module doc)."""
+
+
 def build_qp(
     *,
     intervals: tuple[float, ...],
@@ -327,6 +456,7 @@ def build_qp(
     margin: float,
     weights: tuple[float, float, float],
     velocity_map: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    terminal_capture: bool = False,
 ) -> HerdtQp:
     """Assemble the QP of one solve (see the module docstring for the formulation).
 
@@ -345,76 +475,122 @@ def build_qp(
         weights: (alpha, beta, gamma).
         velocity_map: ``(A, b_x, b_y)`` with the tracked velocity ``V = A U + b`` per axis
             (see :func:`mean_velocity_map`); None tracks the instantaneous velocity.
+        terminal_capture: also keep the capture point ``x + xd / zeta`` at the last sample
+            inside that sample's support (sole or hull), shrunk by ``margin``.
     """
     alpha, beta, gamma = weights
     n = len(intervals)
     pr = prediction(intervals, zeta)
-    w = np.asarray(intervals) / sampling_period
+    op = _offset_prediction(intervals, zeta, sampling_period)
+    T, t, w = op.T, op.t, op.w
     used = sorted({s.foot.index for s in supports if s.foot.pose is None})
     variables = tuple(used)
     m = len(variables)
     col = {index: i for i, index in enumerate(variables)}
     nv = 2 * n + 2 * m
-    ox, oy = 0, n + m  # column offsets of U_x and U_y; F_x at n, F_y at 2n + m
+    ox, oy = 0, n + m  # column offsets of E_x and E_y; F_x at n, F_y at 2n + m
+    cx, cy = np.asarray(c_x), np.asarray(c_y)
+
+    # in the offsets E: U = T E + t xdd_0, so every map M U + M_s c becomes (M T) E + (M_s c + M t xdd_0)
+    Zu = op.Zu
+    zs_x = pr.Pzs @ cx + op.zt * cx[2]
+    zs_y = pr.Pzs @ cy + op.zt * cy[2]
+    if velocity_map is None:
+        Vu, At = op.Vu, op.vt
+        bvx, bvy = pr.Pvs @ cx, pr.Pvs @ cy
+    else:
+        Av, bvx, bvy = velocity_map
+        Vu, At = Av @ T, Av @ t
+    bvx, bvy = bvx + At * cx[2], bvy + At * cy[2]
+    jx, jy = t * cx[2], t * cy[2]  # jerk offsets
 
     # ZMP reference: known part r and selection E of the footstep variables
+    yaws = np.array([s.foot.yaw for s in supports])
+    cos, sin = np.cos(yaws), np.sin(yaws)
+    r = np.column_stack(
+        (cos * sole_centre[0] - sin * sole_centre[1], sin * sole_centre[0] + cos * sole_centre[1])
+    )
     E = np.zeros((n, m))
-    r = np.zeros((n, 2))
-    cx0, cy0 = sole_centre
     for j, s in enumerate(supports):
-        yaw = s.foot.yaw
-        off = (math.cos(yaw) * cx0 - math.sin(yaw) * cy0, math.sin(yaw) * cx0 + math.cos(yaw) * cy0)
         if s.centre is not None:
             r[j] = s.centre
         elif s.foot.pose is not None:
-            r[j] = (s.foot.pose.x + off[0], s.foot.pose.y + off[1])
+            r[j, 0] += s.foot.pose.x
+            r[j, 1] += s.foot.pose.y
         else:
             E[j, col[s.foot.index]] = 1.0
-            r[j] = off
 
     # cost: identical Hessian blocks for x and y
-    if velocity_map is None:
-        Av, bvx, bvy = pr.Pvu, pr.Pvs @ np.asarray(c_x), pr.Pvs @ np.asarray(c_y)
-    else:
-        Av, bvx, bvy = velocity_map
     Wv = w[:, None]
-    H_uu = alpha * Av.T @ (Wv * Av) + beta * pr.Pzu.T @ (Wv * pr.Pzu) + gamma * np.diag(w)
-    H_uf = -beta * pr.Pzu.T @ (Wv * E)
+    WZu = Wv * Zu
+    H_uu = alpha * Vu.T @ (Wv * Vu) + beta * Zu.T @ WZu + gamma * op.H_jerk
+    H_uf = -beta * WZu.T @ E
     H_ff = beta * E.T @ (Wv * E)
-    block = np.block([[H_uu, H_uf], [H_uf.T, H_ff]])
     P = np.zeros((nv, nv))
-    P[: n + m, : n + m] = block
-    P[n + m :, n + m :] = block
+    for o in (ox, oy):  # identical blocks for x and y
+        P[o : o + n, o : o + n] = H_uu
+        P[o : o + n, o + n : o + n + m] = H_uf
+        P[o + n : o + n + m, o : o + n] = H_uf.T
+        P[o + n : o + n + m, o + n : o + n + m] = H_ff
     q = np.zeros(nv)
-    for axis, c, off, bv in ((0, c_x, ox, bvx), (1, c_y, oy, bvy)):
-        dv = bv - v_ref[:, axis]
-        dz = pr.Pzs @ np.asarray(c) - r[:, axis]
-        q[off : off + n] = alpha * Av.T @ (w * dv) + beta * pr.Pzu.T @ (w * dz)
-        q[off + n : off + n + m] = -beta * E.T @ (w * dz)
+    for axis, off, bv, zs, jo in ((0, ox, bvx, zs_x, jx), (1, oy, bvy, zs_y, jy)):
+        wdv = w * (bv - v_ref[:, axis])
+        wdz = w * (zs - r[:, axis])
+        q[off : off + n] = alpha * Vu.T @ wdv + beta * Zu.T @ wdz + gamma * T.T @ (w * jo)
+        q[off + n : off + n + m] = -beta * E.T @ wdz
+    scale = OBJECTIVE_SCALE / max(float(np.max(np.diag(P))), 1e-300)
+    P *= scale
+    q *= scale
 
-    # ZMP constraints
-    rows: list[np.ndarray] = []
-    rhs: list[np.ndarray] = []
-    zs_x = pr.Pzs @ np.asarray(c_x)
-    zs_y = pr.Pzs @ np.asarray(c_y)
+    # ZMP constraints, stacked: normals (R, 2), bounds (R,), sample (R,), footstep column (R,)
+    normals_list: list[np.ndarray] = []
+    bounds_list: list[np.ndarray] = []
+    sample: list[int] = []
+    foot_col: list[int] = []
+    hulls: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    sole_bounds = _sole_rows(0.0, sole, margin)[1]
     for j, s in enumerate(supports):
         if s.hull is not None:
-            hp = np.array(halfplanes(s.hull))
-            normals, bounds = hp[:, :2], hp[:, 2] - margin
+            key = id(s.hull)
+            if key not in hulls:
+                hp = np.array(halfplanes(s.hull))
+                hulls[key] = (hp[:, :2], hp[:, 2] - margin)
+            normals, bounds = hulls[key]
+            fc = -1
         else:
-            normals, bounds = _sole_rows(s.foot.yaw, sole, margin)
+            normals = np.array([[cos[j], sin[j]], [-cos[j], -sin[j]], [-sin[j], cos[j]], [sin[j], -cos[j]]])
+            bounds = sole_bounds
             if s.foot.pose is not None:
                 bounds = bounds + normals @ np.array([s.foot.pose.x, s.foot.pose.y])
-        k = len(bounds)
-        block_rows = np.zeros((k, nv))
-        block_rows[:, ox : ox + n] = normals[:, :1] * pr.Pzu[j]
-        block_rows[:, oy : oy + n] = normals[:, 1:] * pr.Pzu[j]
-        if s.hull is None and s.foot.pose is None:
-            i = col[s.foot.index]
-            block_rows[:, n + i] = -normals[:, 0]
-            block_rows[:, 2 * n + m + i] = -normals[:, 1]
-        rows.append(block_rows)
-        rhs.append(bounds - normals[:, 0] * zs_x[j] - normals[:, 1] * zs_y[j])
+                fc = -1
+            else:
+                fc = col[s.foot.index]
+        normals_list.append(normals)
+        bounds_list.append(bounds)
+        sample += [j] * len(bounds)
+        foot_col += [fc] * len(bounds)
+    # the terminal capture point: rows of the last sample's support on an extra "sample" n
+    point_u, point_x, point_y = Zu, zs_x, zs_y
+    if terminal_capture:
+        point_u = np.vstack((Zu, op.Cu))
+        point_x = np.append(zs_x, op.Cs @ cx + op.ct * cx[2])
+        point_y = np.append(zs_y, op.Cs @ cy + op.ct * cy[2])
+        count = len(bounds_list[-1])
+        normals_list.append(normals_list[-1])
+        bounds_list.append(bounds_list[-1])
+        sample += [n] * count
+        foot_col += foot_col[-count:]
+    nrm = np.vstack(normals_list)
+    js = np.array(sample)
+    fcs = np.array(foot_col)
+    G_zmp = np.zeros((len(js), nv))
+    G_zmp[:, ox : ox + n] = nrm[:, :1] * point_u[js]
+    G_zmp[:, oy : oy + n] = nrm[:, 1:] * point_u[js]
+    rows_f = np.nonzero(fcs >= 0)[0]
+    G_zmp[rows_f, n + fcs[rows_f]] = -nrm[rows_f, 0]
+    G_zmp[rows_f, 2 * n + m + fcs[rows_f]] = -nrm[rows_f, 1]
+    rows = [G_zmp]
+    rhs = [np.concatenate(bounds_list) - nrm[:, 0] * point_x[js] - nrm[:, 1] * point_y[js]]
 
     # footstep constraints, each relative to the previous foot
     hp = np.array(halfplanes(tuple(tuple(v) for v in region)))
@@ -441,12 +617,30 @@ def build_qp(
             rows.append(block_rows)
             rhs.append(bound)
         prev_pose, prev_yaw, prev_index = step.known, step.yaw, step.index
-    G = np.vstack(rows) if rows else np.zeros((0, nv))
-    h = np.concatenate(rhs) if rhs else np.zeros(0)
+    G = np.vstack(rows)
+    h = np.concatenate(rhs)
     return HerdtQp(
         P=P, q=q, G=G, h=h, intervals=intervals, c_x=c_x, c_y=c_y, supports=supports, steps=steps,
         variables=variables, support_pose=support_pose, v_ref=v_ref, zeta=zeta,
     )  # fmt: skip
+
+
+@lru_cache(maxsize=256)
+def _window_backs(
+    intervals: tuple[float, ...], window: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Where the window before each sample starts: ``(times, t_back, past, i, u)`` (cached).
+
+    ``times`` are 0 and the sample times; ``t_back = t_j - window``; ``past`` marks those
+    at or before now; for the others the start lies between the sample times
+    ``times[i - 1]`` and ``times[i]`` at fraction ``u``.
+    """
+    times = np.concatenate(([0.0], np.cumsum(intervals)))
+    t_back = times[1:] - window
+    past = t_back <= 1e-9
+    i = np.clip(np.searchsorted(times, t_back - 1e-9), 1, len(times) - 1)
+    u = np.clip((t_back - times[i - 1]) / (times[i] - times[i - 1]), 0.0, 1.0)
+    return times, t_back, past, i, u
 
 
 def mean_velocity_map(
@@ -464,40 +658,52 @@ def mean_velocity_map(
         zeta: LIPM natural frequency [1/s].
         c_x: initial state along x; ``c_y`` along y.
         window: averaging window, one step period [s].
-        past: callable ``past(t) -> (x, y)``, the COM position ``t <= 0`` s from now.
+        past: callable ``past(t) -> (K, 2)``, the COM positions at the times ``t <= 0`` s
+            from now (an array).
 
     Returns:
         ``(A, b_x, b_y)``: the mean velocity at sample j is ``A[j] U + b[j]`` per axis.
     """
     pr = prediction(intervals, zeta)
     n = len(intervals)
-    times = np.concatenate(([0.0], np.cumsum(intervals)))
-    cx, cy = np.asarray(c_x), np.asarray(c_y)
-    # position rows at t = 0 and at the samples: X(t_i) = rows[i] U + (sx[i], sy[i])
+    # position rows at t = 0 and at the samples: X(t_i) = rows[i] U + (s[i, 0], s[i, 1])
     rows = np.vstack((np.zeros(n), pr.Ppu))
-    sx = np.concatenate(([cx[0]], pr.Pps @ cx))
-    sy = np.concatenate(([cy[0]], pr.Pps @ cy))
-    A = np.zeros((n, n))
-    bx = np.zeros(n)
-    by = np.zeros(n)
-    for j in range(n):
-        t_back = times[j + 1] - window
-        if t_back <= 1e-9:
-            back_row = np.zeros(n)
-            back_x, back_y = past(t_back)
-        else:
-            i = int(np.searchsorted(times, t_back - 1e-9))
-            if abs(times[i] - t_back) < 1e-9:
-                back_row, back_x, back_y = rows[i], sx[i], sy[i]
-            else:  # between samples i - 1 and i: linear interpolation
-                u = (t_back - times[i - 1]) / (times[i] - times[i - 1])
-                back_row = (1.0 - u) * rows[i - 1] + u * rows[i]
-                back_x = (1.0 - u) * sx[i - 1] + u * sx[i]
-                back_y = (1.0 - u) * sy[i - 1] + u * sy[i]
-        A[j] = (pr.Ppu[j] - back_row) / window
-        bx[j] = (sx[j + 1] - back_x) / window
-        by[j] = (sy[j + 1] - back_y) / window
-    return A, bx, by
+    s = np.column_stack((np.concatenate(([c_x[0]], pr.Pps @ np.asarray(c_x))),
+                         np.concatenate(([c_y[0]], pr.Pps @ np.asarray(c_y)))))  # fmt: skip
+    _, t_back, is_past, i, u = _window_backs(intervals, window)
+    back_row = (1.0 - u)[:, None] * rows[i - 1] + u[:, None] * rows[i]
+    back_s = (1.0 - u)[:, None] * s[i - 1] + u[:, None] * s[i]  # between samples: linear interpolation
+    back_row[is_past] = 0.0
+    if np.any(is_past):
+        back_s[is_past] = past(t_back[is_past])
+    A = (pr.Ppu - back_row) / window
+    b = (s[1:] - back_s) / window
+    return A, b[:, 0], b[:, 1]
+
+
+def window_reference(intervals: tuple[float, ...], v_ref: np.ndarray, window: float, past: Any) -> np.ndarray:
+    """The reference's own mean velocity over the ``window`` [s] before each sample, (N, 2).
+
+    What the ``mean`` term compares the COM's window mean with: the previewed reference
+    ahead (constant over each interval) and, before now, the reference the stage followed
+    (zero while standing), so that a start or a turn of the reference is not a velocity
+    error the COM would have to make up for (module docstring).
+
+    Args:
+        intervals: the N sample intervals [s].
+        v_ref: (N, 2) previewed reference over the intervals [m/s].
+        window: averaging window [s].
+        past: callable ``past(t) -> (K, 2)``, the reference displacement from each ``t <= 0``
+            s to now [m] (an array).
+    """
+    ahead = np.vstack(
+        (np.zeros(2), np.cumsum(v_ref * np.asarray(intervals)[:, None], axis=0))
+    )  # R(t_i) - R(0)
+    _, t_back, is_past, i, u = _window_backs(intervals, window)
+    back = (1.0 - u)[:, None] * ahead[i - 1] + u[:, None] * ahead[i]  # R linear within an interval
+    if np.any(is_past):
+        back[is_past] = -past(t_back[is_past])
+    return (ahead[1:] - back) / window
 
 
 # ---------------------------------------------------------------------------------------
@@ -565,9 +771,17 @@ class _Plan:
     ux: np.ndarray
     uy: np.ndarray
     footsteps: dict[int, Pose2]  # absolute footstep number -> pose
-    x: np.ndarray  # the QP solution, for warm starts
+    x: np.ndarray  # the QP solution (solver variables)
     variables: tuple[int, ...]  # absolute footstep numbers of the variables
     n: int
+    v_ref: np.ndarray  # (N, 2) previewed reference velocity over the intervals [m/s]
+
+    def reference_velocity(self, k: int) -> tuple[float, float]:
+        """Previewed reference velocity over cycle ``k`` (0 after the horizon)."""
+        j = bisect.bisect_right(self.boundaries, k)
+        if j >= len(self.boundaries):
+            return 0.0, 0.0
+        return float(self.v_ref[j, 0]), float(self.v_ref[j, 1])
 
     def jerk(self, k: int) -> tuple[float, float]:
         """Planned jerk over cycle ``k`` (0 after the horizon)."""
@@ -589,6 +803,7 @@ class _Stats:
     stops: int = 0
     starts: int = 0
     frozen_targets: int = 0
+    disturbance_solves: int = 0
 
 
 class _History:
@@ -598,28 +813,56 @@ class _History:
         self.size = size
         self._xy = np.zeros((size, 2))
         self._i = 0  # index of the newest entry
-        self._sum = np.zeros(2)
+        self._sum = [0.0, 0.0]  # Python floats: a cheap update every cycle
 
     def fill(self, xy: tuple[float, float]) -> None:
         """Reset to a robot that stood still at ``xy``."""
         self._xy[:] = xy
-        self._sum = self._xy.sum(axis=0)
+        self._sum = [float(v) for v in self._xy.sum(axis=0)]
         self._i = 0
 
     def append(self, xy: tuple[float, float]) -> None:
         """Record this cycle's position, dropping the oldest."""
-        self._i = (self._i + 1) % self.size
-        self._sum += np.subtract(xy, self._xy[self._i])
-        self._xy[self._i] = xy
+        self._i = i = (self._i + 1) % self.size
+        row = self._xy[i]
+        x, y = float(xy[0]), float(xy[1])
+        self._sum[0] += x - float(row[0])
+        self._sum[1] += y - float(row[1])
+        row[0] = x
+        row[1] = y
 
     def back(self, cycles: int) -> tuple[float, float]:
         """Position ``cycles`` cycles ago (the oldest kept beyond the window)."""
         row = self._xy[(self._i - min(cycles, self.size - 1)) % self.size]
         return float(row[0]), float(row[1])
 
+    def back_many(self, cycles: np.ndarray) -> np.ndarray:
+        """Positions (K, 2) ``cycles[i]`` cycles ago (the oldest kept beyond the window)."""
+        return self._xy[(self._i - np.minimum(cycles, self.size - 1)) % self.size]
+
     def mean(self) -> tuple[float, float]:
         """Mean position over the window."""
         return float(self._sum[0] / self.size), float(self._sum[1] / self.size)
+
+
+class _Ring:
+    """The last ``size`` points (one per cycle), no running sum: a cheap append."""
+
+    def __init__(self, size: int) -> None:
+        self.size = size
+        self._xy = np.zeros((size, 2))
+        self._i = 0  # index of the newest entry
+
+    def append(self, x: float, y: float) -> None:
+        """Record this cycle's point, dropping the oldest."""
+        self._i = i = (self._i + 1) % self.size
+        row = self._xy[i]
+        row[0] = x
+        row[1] = y
+
+    def back_many(self, cycles: np.ndarray) -> np.ndarray:
+        """Points (K, 2) ``cycles[i]`` cycles ago (the oldest kept beyond the window)."""
+        return self._xy[(self._i - np.minimum(cycles, self.size - 1)) % self.size]
 
 
 WALK, STAND = "walk", "stand"
@@ -651,7 +894,7 @@ class HerdtMpc(LocomotionStage):
         cycles = {}
         for name in (
             "sampling_period", "single_support_time", "double_support_time", "start_double_support_time",
-            "replan_period", "min_first_interval",
+            "replan_period",
         ):  # fmt: skip
             value = getattr(p, name)
             count = int(round(value / dt))
@@ -663,7 +906,6 @@ class HerdtMpc(LocomotionStage):
         self.k_ds = cycles["double_support_time"]
         self.k_start = cycles["start_double_support_time"]
         self.k_replan = cycles["replan_period"]
-        self.k_first = cycles["min_first_interval"]
         self.k_freeze = int(round(p.freeze_time / dt))
         self.backend = make_backend(p.solver, p.qp_eps, p.qp_max_iter)
         self.sub_timings_ns = {"qp": 0, "qp_build": 0}
@@ -686,8 +928,12 @@ class HerdtMpc(LocomotionStage):
         self._force_solve = True
         self._cx = (0.0, 0.0, 0.0)
         self._cy = (0.0, 0.0, 0.0)
-        self._last_zmp: tuple[float, float] | None = None
+        self._last_zmp: tuple[float, float] | None = None  # commanded ZMP of the last cycle
+        self._zmp_lead = (0.0, 0.0)  # planned ZMP change from that cycle's middle to its end [m]
         self._history = _History(self.params.velocity_window_steps * (self.k_ds + self.k_ss) + 1)
+        # running integral of the reference velocity followed each cycle [m]
+        self._ref_history = _Ring(self._history.size)
+        self._ref_path = (0.0, 0.0)
         self._trunk_yaw = 0.0
         self._stats = _Stats()
 
@@ -699,9 +945,14 @@ class HerdtMpc(LocomotionStage):
         self._history.fill(obs.p_world_com[:2])
         self._trunk_yaw = obs.T_world_body.yaw
 
-    def _past(self, t: float) -> tuple[float, float]:
-        """Measured COM position ``t <= 0`` s from now (the oldest one kept before that)."""
-        return self._history.back(int(round(-t / self.dt)))
+    def _past_reference(self, t: np.ndarray) -> np.ndarray:
+        """Reference displacements (K, 2) from each ``t <= 0`` s ago to now [m] (zero while standing)."""
+        cycles = np.rint(-t / self.dt).astype(int)
+        return np.asarray(self._ref_path) - self._ref_history.back_many(cycles)
+
+    def _past(self, t: np.ndarray) -> np.ndarray:
+        """Measured COM positions (K, 2) at each ``t <= 0`` s from now (the oldest kept before that)."""
+        return self._history.back_many(np.rint(-t / self.dt).astype(int))
 
     def stats(self) -> dict[str, Any]:
         st = self._stats
@@ -719,18 +970,37 @@ class HerdtMpc(LocomotionStage):
             "stops": st.stops,
             "starts": st.starts,
             "frozen_targets": st.frozen_targets,
+            "disturbance_solves": st.disturbance_solves,
+            "qp_iterations_p99": float(np.percentile(st.iterations, 99)) if st.iterations else None,
         }
 
     def _cycle(self, obs: Observation) -> int:
         return int(round(obs.t / self.dt))
 
-    def _init_reference(self, obs: Observation) -> None:
+    def _restart_state(
+        self, obs: Observation
+    ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """LIPM state ``(x, xd, xdd)`` per axis a solve starts from (module docstring).
+
+        Position and velocity are the measured ones; the acceleration is ``zeta^2 (x - z)``
+        with ``z`` the ZMP *now*: the last applied (measured) ZMP, which held over the last
+        cycle and so stands for its middle, advanced by the planned ZMP change over the half
+        cycle since (``_zmp_lead``). Without that lead the restarted ZMP lags the plan by
+        half a cycle at every solve, which re-planning every cycle turns into a ZMP moving at
+        half the planned rate.
+        """
         x, y, _ = obs.p_world_com
         vx, vy, _ = obs.v_world_com
-        zmp = obs.p_world_zmp or self._last_zmp or (x, y)
+        applied = obs.p_world_zmp or self._last_zmp
+        if applied is None:
+            zx, zy = x, y
+        else:
+            zx, zy = applied[0] + self._zmp_lead[0], applied[1] + self._zmp_lead[1]
         z2 = self.zeta * self.zeta
-        self._cx = (x, vx, z2 * (x - zmp[0]))
-        self._cy = (y, vy, z2 * (y - zmp[1]))
+        return (x, vx, z2 * (x - zx)), (y, vy, z2 * (y - zy))
+
+    def _init_reference(self, obs: Observation) -> None:
+        self._cx, self._cy = self._restart_state(obs)
 
     def sole_centre_world(self, pose: Pose2) -> tuple[float, float]:
         """World position of the sole centre of a foot at ``pose``."""
@@ -816,6 +1086,15 @@ class HerdtMpc(LocomotionStage):
         self._target = self._plan.footsteps.get(number) if self._plan is not None else None
         self._frozen = False
 
+    def _capture_point_error(self, obs: Observation) -> float:
+        """Distance [m] between the measured capture point and the reference's, now."""
+        inv = 1.0 / self.zeta
+        x, y, _ = obs.p_world_com
+        vx, vy, _ = obs.v_world_com
+        return math.hypot(
+            x + vx * inv - self._cx[0] - self._cx[1] * inv, y + vy * inv - self._cy[0] - self._cy[1] * inv
+        )
+
     def _may_stop(self, obs: Observation, goal: Pose2) -> bool:
         err_m, err_yaw = self._stance_error(obs, goal)
         if err_m > self.params.stop_tolerance or err_yaw > math.radians(self.params.stop_tolerance_yaw):
@@ -831,8 +1110,6 @@ class HerdtMpc(LocomotionStage):
         """Absolute cycle indices of the N samples after cycle ``k``."""
         rel = k - self._origin
         first = (rel // self.k_T + 1) * self.k_T
-        while first - rel < self.k_first:
-            first += self.k_T
         return [self._origin + first + j * self.k_T for j in range(self.params.horizon)]
 
     def _foot_yaws(self, ref: Reference, grid: list[int], k: int) -> list[StepPreview]:
@@ -899,12 +1176,7 @@ class HerdtMpc(LocomotionStage):
         grid = self._grid(k)
         intervals = tuple((b - a) * self.dt for a, b in zip([k, *grid[:-1]], grid, strict=True))
         body = self.body_estimate(obs)
-        x, y, _ = obs.p_world_com
-        vx, vy, _ = obs.v_world_com
-        zmp = obs.p_world_zmp or self._last_zmp or (x, y)
-        z2 = self.zeta * self.zeta
-        c_x = (x, vx, z2 * (x - zmp[0]))
-        c_y = (y, vy, z2 * (y - zmp[1]))
+        c_x, c_y = self._restart_state(obs)
         if self._mode == STAND:
             ref_v = np.zeros((len(grid), 2))
             hull = support_polygon(obs.T_world_left, obs.T_world_right, self.sole)
@@ -922,9 +1194,11 @@ class HerdtMpc(LocomotionStage):
             supports = self._supports(grid, steps, obs)
             support_pose = self._support_pose
         velocity_map = None
+        tracked_v = ref_v
         if self._mode == WALK and p.velocity_tracking == "mean":
             window = p.velocity_window_steps * (self.k_ds + self.k_ss) * self.dt
             velocity_map = mean_velocity_map(intervals, self.zeta, c_x, c_y, window, self._past)
+            tracked_v = window_reference(intervals, ref_v, window, self._past_reference)
         qp = build_qp(
             velocity_map=velocity_map,
             intervals=intervals,
@@ -935,13 +1209,15 @@ class HerdtMpc(LocomotionStage):
             supports=tuple(supports),
             steps=tuple(steps),
             support_pose=support_pose,
-            v_ref=ref_v,
+            v_ref=tracked_v,
             sole=self.sole,
             sole_centre=self.sole_centre,
             region=self.region,
             margin=p.zmp_margin,
             weights=(p.weight_velocity, p.weight_zmp, p.weight_jerk),
+            terminal_capture=p.terminal_constraint == "capture",
         )
+        qp.v_preview = ref_v
         qp.x0 = self._warm_start(qp, grid, k)
         return qp, grid
 
@@ -956,16 +1232,16 @@ class HerdtMpc(LocomotionStage):
         if plan is None:
             return None
         n, m = qp.n_jerk, len(qp.variables)
-        x0 = np.zeros(2 * n + 2 * m)
+        ux, uy, fx, fy = np.zeros(n), np.zeros(n), np.zeros(m), np.zeros(m)
         for j, b in enumerate(grid):
             mid = (grid[j - 1] if j else k) + b
-            x0[j], x0[n + m + j] = plan.jerk(mid // 2)
+            ux[j], uy[j] = plan.jerk(mid // 2)
         for i, number in enumerate(qp.variables):
             pose = plan.footsteps.get(number)
             if pose is None:
                 pose = self._support_pose
-            x0[n + i], x0[2 * n + m + i] = pose.x, pose.y
-        return x0
+            fx[i], fy[i] = pose.x, pose.y
+        return qp.variables_from(ux, uy, fx, fy)
 
     def _solve(self, obs: Observation, goal: Pose2, k: int) -> None:
         clock = time.perf_counter_ns
@@ -992,7 +1268,9 @@ class HerdtMpc(LocomotionStage):
                 })  # fmt: skip
             return
         ux, uy, poses = qp.unpack(outcome.x)
-        self._plan = _Plan(grid, ux.copy(), uy.copy(), poses, outcome.x, qp.variables, qp.n_jerk)
+        self._plan = _Plan(
+            grid, ux.copy(), uy.copy(), poses, outcome.x, qp.variables, qp.n_jerk, qp.v_preview
+        )
         self._init_reference(obs)
         if self._mode == WALK and not self._frozen:
             target = poses.get(self._stats.touchdowns + 1)
@@ -1029,17 +1307,27 @@ class HerdtMpc(LocomotionStage):
         if walking and not self._frozen and k_td - k <= self.k_freeze and self._target is not None:
             self._frozen = True
             st.frozen_targets += 1
-        if self._force_solve or self._last_solve is None or k - self._last_solve >= self.k_replan:
+        due = self._force_solve or self._last_solve is None or k - self._last_solve >= self.k_replan
+        if not due and self._capture_point_error(obs) > p.replan_tolerance:
+            due = True  # a disturbance: re-plan now rather than at the next period
+            st.disturbance_solves += 1
+        if due:
             self._solve(obs, goal, k)
 
         # reference: the LIPM integrated with the planned jerk, ZMP at mid-cycle
         h = self.dt
+        if walking and self._plan is not None:
+            vrx, vry = self._plan.reference_velocity(k)
+            self._ref_path = (self._ref_path[0] + vrx * h, self._ref_path[1] + vry * h)
+        self._ref_history.append(*self._ref_path)
         jx, jy = self._plan.jerk(k) if self._plan is not None else (0.0, 0.0)
         inv = 1.0 / (self.zeta * self.zeta)
         mx, my = advance(self._cx, jx, 0.5 * h), advance(self._cy, jy, 0.5 * h)
         zmp = (mx[0] - inv * mx[2], my[0] - inv * my[2])
         self._cx, self._cy = advance(self._cx, jx, h), advance(self._cy, jy, h)
         self._last_zmp = zmp
+        end = (self._cx[0] - inv * self._cx[2], self._cy[0] - inv * self._cy[2])
+        self._zmp_lead = (end[0] - zmp[0], end[1] - zmp[1])
 
         T_world_left, T_world_right = obs.T_world_left, obs.T_world_right
         z_left = z_right = 0.0

@@ -10,7 +10,7 @@ builds it once per solve). :func:`make_backend` turns a solver name into a backe
 - ``casadi-PLUGIN`` (``casadi-osqp``, ``casadi-qpoases``, ...) solves the same matrices
   through ``casadi.conic``. A conic object needs its sparsity up front, so one is built and
   cached per problem shape (dense patterns); ``x0`` and the previous multipliers warm-start
-  it.
+  it (``x0`` only for ``qrqp``, which fails from the previous problem's multipliers).
 
 Every solve returns a :class:`QpOutcome` (found, status, iterations, time); a solver that
 raises or reports failure gives ``found=False`` with the reason, never an exception.
@@ -39,6 +39,9 @@ QPSOLVERS_NAMES = ("osqp", "daqp", "proxqp", "clarabel", "quadprog")
 CASADI_PLUGINS = ("osqp", "qpoases", "proxqp", "daqp", "highs", "qrqp")
 """CasADi conic plugins this module supports (when CasADi has them)."""
 _SPARSE_INPUT = frozenset({"osqp", "clarabel"})
+# qrqp started from the previous problem's multipliers (rows that now mean other
+# constraints) fails ("failed to calculate search direction", then its iteration limit)
+_NO_DUAL_WARM_START = frozenset({"qrqp"})
 
 
 @dataclass(frozen=True)
@@ -239,7 +242,7 @@ class CasadiBackend(QpBackend):
             if x0 is not None:
                 args["x0"] = x0
                 lam = self._last_lam.get((n, m))
-                if lam is not None:
+                if lam is not None and self.plugin not in _NO_DUAL_WARM_START:
                     args["lam_a0"] = lam
             noisy = self.plugin == "osqp" or (self.plugin == "qpoases" and not self._last_lam)
             with _quiet_fds() if noisy else contextlib.nullcontext():

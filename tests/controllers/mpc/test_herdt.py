@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from controllers.footstep.virtual_rail import StepRegion
 from controllers.geometry import contains, in_sole
 from controllers.mpc.herdt import HerdtMpc, HerdtMpcParams
+from controllers.mpc.prediction import prediction
 from controllers.mpc.qp import make_backend
 from controllers.params import build_params
 from controllers.types import Phase, Pose2
@@ -182,3 +183,62 @@ def test_footstep_yaws_respect_hip_yaw_limits():
         rel = step.foot.side * (step.yaw - previous)
         assert lo - 1e-12 <= rel <= hi + 1e-12
         previous = step.yaw
+
+
+def test_replanning_every_cycle_walks_paper_a():
+    """Re-planning every 1 ms cycle walks paper_a's first goal: no fall, no failed solve, steps."""
+    # DAQP (exact active set) keeps the run short; OSQP on the same problems is checked below
+    _, _, summary = run_lipm(
+        "locomotion.kind=herdt-mpc",
+        "locomotion.solver=daqp",
+        "locomotion.replan_period=0.001",
+        "scenario.duration=2.5",
+        path=resolve_config("paper_a"),
+    )
+    assert not summary["fell"], summary["fall_reason"]
+    stats = summary["stats"]
+    assert stats["qp_solves"] == 2500
+    assert stats["qp_failures"] == 0
+    assert stats["touchdowns"] >= 2
+
+
+@pytest.mark.parametrize("t_stop", [0.195, 0.6, 1.45])
+def test_osqp_converges_on_walking_problems(t_stop):
+    """OSQP with the stage's settings solves the 1 ms-grid problems in a few hundred iterations."""
+    goal = Pose2(0.2, -0.2, math.radians(-22.5))
+    qp = walking_problem(goal, t_stop, replan_period=0.001)
+    params = HerdtMpcParams()
+    osqp = make_backend("osqp", params.qp_eps, params.qp_max_iter).solve(qp.P, qp.q, qp.G, qp.h, qp.x0)
+    exact = make_backend("quadprog").solve(qp.P, qp.q, qp.G, qp.h)
+    assert osqp.found, osqp.status  # the jerk formulation: spurious 'primal infeasible' here
+    assert osqp.iterations <= 300  # the jerk formulation: 800 iterations median on such problems
+    assert np.max(np.abs(qp.zmp(osqp.x) - qp.zmp(exact.x))) <= 2e-3  # [m]
+
+
+@pytest.mark.parametrize("dv_y", [-0.02, 0.02])
+def test_small_push_in_first_double_support_is_absorbed(dv_y):
+    """A 0.02 m/s lateral push during the first double support, re-planning every 0.1 s: no fall."""
+    goal = Pose2(0.2, -0.2, math.radians(-22.5))
+    mass = get_robot("mighty").mass
+    stage, _ = walk_until(goal, 2.0, push=(0.0, dv_y * mass))  # asserts no fall every cycle
+    stats = stage.stats()
+    assert stats["touchdowns"] >= 1
+    assert stats["disturbance_solves"] >= 1  # the push was answered before the next period
+
+
+def test_terminal_capture_constraint_holds():
+    """With terminal_constraint='capture' the last sample's capture point is inside its support."""
+    goal = Pose2(0.4, 0.0, 0.0)
+    stage, obs = walk_until(goal, 1.55, terminal_constraint="capture")
+    qp = stage.problem(obs, goal)
+    outcome = make_backend("quadprog").solve(qp.P, qp.q, qp.G, qp.h)
+    assert outcome.found, outcome.status
+    pr = prediction(qp.intervals, qp.zeta)
+    ux, uy, poses = qp.unpack(outcome.x)
+    cp = [
+        pr.Pps[-1] @ c + pr.Ppu[-1] @ u + (pr.Pvs[-1] @ c + pr.Pvu[-1] @ u) / qp.zeta
+        for c, u in ((qp.c_x, ux), (qp.c_y, uy))
+    ]
+    support = qp.supports[-1]
+    pose = support.foot.pose if support.foot.pose is not None else poses[support.foot.index]
+    assert in_sole(pose, stage.sole, cp[0], cp[1], stage.params.zmp_margin - TOL), (cp, pose)

@@ -55,11 +55,13 @@ def test_backends_agree_on_first_jerk(mpc_problem, name):
     qp = mpc_problem
     assert len(qp.variables) >= 1  # footsteps are decision variables in this problem
     ref = make_backend(REFERENCE).solve(qp.P, qp.q, qp.G, qp.h)
-    other = make_backend(name, eps=1e-10, max_iter=200000).solve(qp.P, qp.q, qp.G, qp.h, qp.x0)
+    # the solver's variables are COM-ZMP offsets and the first jerk is their difference over
+    # the first interval: 1e-6 on it needs the offsets to about 1e-12 m (Clarabel's default
+    # gap tolerances stop short of that)
+    other = make_backend(name, eps=1e-12, max_iter=200000).solve(qp.P, qp.q, qp.G, qp.h, qp.x0)
     assert ref.found, ref.status
     if not other.found:
         pytest.skip(f"{name} did not report success ({other.status})")
-    n, m = qp.n_jerk, len(qp.variables)
-    for index in (0, n + m):  # first jerk along x, along y
-        a, b = ref.x[index], other.x[index]
+    for a, b in zip(qp.jerks(ref.x), qp.jerks(other.x), strict=True):  # along x, along y
+        a, b = a[0], b[0]  # the first jerk
         assert abs(a - b) <= 1e-6 * max(abs(a), abs(b)), (name, a, b)
