@@ -32,6 +32,18 @@ the ``T -> infinity`` limit of (11) and Sugihara's best regulator with ``q1 = q2
 
 Which COM state enters the law is the ``feedback`` setting, see
 :mod:`controllers.com.reference`.
+
+**The legs' angular momentum** (``momentum_gain``, off by default). On a multibody robot the
+CoP is the LIPM's ZMP of the COM motion plus ``(-dL_y/dt, dL_x/dt) / (m g)``, ``L`` the
+centroidal angular momentum: the swinging leg's. With the COM following a reference
+integrated with the law's ZMP, that term is where the CoP misses the law's ZMP (on
+``pybullet``, ``mighty``: 6 mm outwards in mid single support, 20 mm before a touchdown,
+25 mm in the first 20 ms after it; 17.7 mm RMS over ``paper_a``, 8.8 mm compensated). With the term ``d`` (``momentum_gain`` times the model's ``dL/dt``, low-passed),
+the law is solved for the model "reference COM driven by the CoP minus ``d``": the support
+centre ``P - d`` in (11), ``d`` added back to the law's ZMP, which is saturated into the sole
+as the CoP it is, and the reference integrates the ZMP minus ``d``. ``L`` comes from the
+robot's kinematic model (pinocchio, the URDF) at the measured joint state, the trunk taken
+upright and not rotating, yawed as the mid-feet frame.
 """
 
 from __future__ import annotations
@@ -39,13 +51,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from controllers.base import ComStage
 from controllers.geometry import clip_to_sole, in_sole, project, support_polygon
 from controllers.com.reference import FEEDBACK_SCHEMES, ComReference
 from controllers.params import ParameterError, param
 from controllers.registry import COM_STAGES
-from controllers.types import Command, Foot, FootstepPlan, Observation, Phase, Pose2, wrap_angle
-from robots import RobotDescription
+from controllers.types import Command, Foot, FootstepPlan, Observation, Phase, Pose2, mid_pose, wrap_angle
+from robots import GRAVITY, RobotDescription
 
 
 @dataclass(frozen=True)
@@ -81,6 +95,16 @@ class ZmpSteppingParams:
         2.0, "1/s", "rate at which the admittance offset decays back to zero", ge=0.0, le=100.0
     )
     admittance_limit: float = param(0.02, "m", "bound on each component of the admittance offset", gt=0.0)
+    momentum_gain: float = param(
+        0.0,
+        "-",
+        "share of the legs' angular-momentum CoP offset -dL/dt/(m g) the law compensates (0: none; "
+        "needs the robot's URDF and measured joint states)",
+        ge=0.0,
+        le=1.0,
+    )
+    momentum_filter_time: float = param(0.015, "s", "time constant of the low-pass filter on dL/dt", gt=0.0)
+    momentum_limit: float = param(0.03, "m", "bound on each component of the compensated offset", gt=0.0)
     stance_relative: bool = param(
         True,
         "-",
@@ -123,6 +147,70 @@ def min_acceleration_step(x: float, v: float, target: float, remaining: float, h
     )
 
 
+class LegMomentum:
+    """The CoP offset ``(-dL_y/dt, dL_x/dt) / (m g)`` of the robot's legs, from its kinematic model.
+
+    ``L`` is the centroidal angular momentum of the URDF model at the measured joint state,
+    with the trunk upright and not rotating, rotated by the trunk's yaw; ``dL/dt`` is its
+    finite difference over a cycle, low-passed.
+
+    Args:
+        robot: description with a URDF and ``joint_names``.
+        dt: control cycle [s].
+        filter_time: time constant of the low-pass filter on ``dL/dt`` [s].
+
+    Raises:
+        ParameterError: the robot has no URDF, or pinocchio is missing.
+    """
+
+    def __init__(self, robot: RobotDescription, dt: float, filter_time: float) -> None:
+        if robot.urdf is None or not robot.joint_names:
+            raise ParameterError(f"momentum_gain > 0 needs a robot with a URDF; {robot.name!r} has none")
+        try:
+            import pinocchio as pin
+        except ImportError as exc:  # pragma: no cover - pinocchio comes with placo
+            raise ParameterError("momentum_gain > 0 needs pinocchio: pip install pin") from exc
+        self._pin = pin
+        # a floating base left at rest with the identity orientation (a fixed-base model
+        # would leave the trunk's mass out of the centroidal frame)
+        model = pin.buildModelFromUrdf(str(robot.urdf), pin.JointModelFreeFlyer())
+        self._model = model
+        self._data = model.createData()
+        joints = [model.joints[model.getJointId(n)] for n in robot.joint_names]
+        self._q_index = np.array([j.idx_q for j in joints])
+        self._v_index = np.array([j.idx_v for j in joints])
+        self._q = pin.neutral(model)
+        self._v = np.zeros(model.nv)
+        self._weight = sum(inertia.mass for inertia in self._model.inertias) * GRAVITY
+        self._share = min(1.0, dt / filter_time)
+        self._dt = dt
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the momentum history."""
+        self._L: tuple[float, float] | None = None
+        self.dLx = self.dLy = 0.0
+
+    def update(self, q_joints: np.ndarray, dq_joints: np.ndarray) -> None:
+        """Fold in one cycle's measured joint positions and velocities (``joint_names`` order)."""
+        q, v = self._q, self._v
+        q[self._q_index] = q_joints
+        v[self._v_index] = dq_joints
+        h = self._pin.computeCentroidalMomentum(self._model, self._data, q, v).angular
+        Lx, Ly = float(h[0]), float(h[1])
+        if self._L is not None:
+            a = self._share
+            self.dLx += a * ((Lx - self._L[0]) / self._dt - self.dLx)
+            self.dLy += a * ((Ly - self._L[1]) / self._dt - self.dLy)
+        self._L = (Lx, Ly)
+
+    def offset(self, yaw: float) -> tuple[float, float]:
+        """World CoP offset [m] for a trunk yawed by ``yaw`` [rad]."""
+        ox, oy = -self.dLy / self._weight, self.dLx / self._weight
+        c, s = math.cos(yaw), math.sin(yaw)
+        return c * ox - s * oy, s * ox + c * oy
+
+
 class _Measured:
     """The measured COM state and CoP a feedback scheme reads (see ``stance_relative``)."""
 
@@ -151,6 +239,9 @@ class ZmpStepping(ComStage):
         self._sole_cy = 0.5 * (robot.sole.y_min + robot.sole.y_max)
         self._stance_relative = params.stance_relative and params.feedback in ("blend", "admittance")
         self._measured = _Measured()
+        self._momentum = (
+            LegMomentum(robot, dt, params.momentum_filter_time) if params.momentum_gain > 0.0 else None
+        )
         self._stance_feet: tuple[Foot, ...] = (Foot.LEFT, Foot.RIGHT)
         self._reset_state()
 
@@ -171,6 +262,8 @@ class ZmpStepping(ComStage):
 
     def reset(self, obs: Observation) -> None:
         self._reset_state()
+        if self._momentum is not None:
+            self._momentum.reset()
         self.reference.reset(obs)
         self._placed = [obs.T_world_left, obs.T_world_right]
 
@@ -248,6 +341,7 @@ class ZmpStepping(ComStage):
         params = self.params
         t = obs.t
         zeta = self.zeta
+        dx, dy = self._momentum_offset(obs)
         xi_x, xi_y = ref.capture_point()
         # with stance_relative, the law works in the IK's world: the feet on the ground where
         # they were placed, consistent with the reference state
@@ -271,9 +365,9 @@ class ZmpStepping(ComStage):
             self._time_left = None
             lx, ly = self.sole_centre(left)
             rx, ry = self.sole_centre(right)
-            mx, my = 0.5 * (lx + rx), 0.5 * (ly + ry)
+            mx, my = 0.5 * (lx + rx) - dx, 0.5 * (ly + ry) - dy
             k = params.standing_gain
-            zx, zy = mx + k * (xi_x - mx), my + k * (xi_y - my)
+            zx, zy = mx + k * (xi_x - mx) + dx, my + k * (xi_y - my) + dy
             zmp = project(support_polygon(left, right, sole), zx, zy)
         else:
             if swing is None:
@@ -282,13 +376,14 @@ class ZmpStepping(ComStage):
                 support = swing.other
             T_world_support = self._placed[support] if relative else obs.foot(support)
             px, py = self.sole_centre(T_world_support)
+            px, py = px - dx, py - dy  # the law for the reference (see the momentum offset)
             sx, sy = self.sole_centre(target)
             if self._t_touchdown is None:
                 self._t_touchdown = t + params.step_time
             if swing is None:
                 remaining = max(self._t_touchdown - t, self._floor)
-                zx = zmp_law(xi_x, px, sx, zeta, remaining)
-                zy = zmp_law(xi_y, py, sy, zeta, remaining)
+                zx = zmp_law(xi_x, px, sx, zeta, remaining) + dx
+                zy = zmp_law(xi_y, py, sy, zeta, remaining) + dy
                 if in_sole(T_world_support, sole, zx, zy, params.liftoff_margin):
                     swing = self._liftoff(plan.swing, obs, t)
                 elif self._t_touchdown - t < params.min_swing_time:
@@ -303,14 +398,14 @@ class ZmpStepping(ComStage):
                     e = math.exp(-zeta * params.min_swing_time)
                     tx, ty = px + e * (sx - px), py + e * (sy - py)
                     k = params.standing_gain
-                    zx, zy = tx + k * (xi_x - tx), ty + k * (xi_y - ty)
+                    zx, zy = tx + k * (xi_x - tx) + dx, ty + k * (xi_y - ty) + dy
                 zmp = project(support_polygon(left, right, sole), zx, zy)
             else:
                 time_left = self._t_touchdown - t
                 self._time_left = time_left
                 remaining = max(time_left, self._floor)
-                zx = zmp_law(xi_x, px, sx, zeta, remaining)
-                zy = zmp_law(xi_y, py, sy, zeta, remaining)
+                zx = zmp_law(xi_x, px, sx, zeta, remaining) + dx
+                zy = zmp_law(xi_y, py, sy, zeta, remaining) + dy
                 zmp = clip_to_sole(T_world_support, sole, zx, zy)
                 pose, z, touchdown = self._swing_motion(target, t, time_left)
                 if swing is Foot.LEFT:
@@ -321,7 +416,7 @@ class ZmpStepping(ComStage):
             if zmp[0] != zx or zmp[1] != zy:
                 self.saturated_cycles += 1
         self._target = target
-        ref.integrate(zmp)
+        ref.integrate((zmp[0] - dx, zmp[1] - dy) if self._momentum is not None else zmp)
         com_x, com_y = ref.com_target()
         command = Command(
             phase=phase,
@@ -344,6 +439,22 @@ class ZmpStepping(ComStage):
             self._time_left = None
             self.steps += 1
         return command
+
+    def _momentum_offset(self, obs: Observation) -> tuple[float, float]:
+        """The compensated share of the legs' momentum CoP offset [m] (0 when off)."""
+        momentum = self._momentum
+        if momentum is None:
+            return 0.0, 0.0
+        if obs.q_joints is None or obs.dq_joints is None:
+            raise ParameterError("momentum_gain > 0 needs a plant that measures the joint states")
+        momentum.update(obs.q_joints, obs.dq_joints)
+        ox, oy = momentum.offset(mid_pose(obs.T_world_left, obs.T_world_right).yaw)
+        k, limit = self.params.momentum_gain, self.params.momentum_limit
+        ox, oy = k * ox, k * oy
+        return (
+            limit if ox > limit else -limit if ox < -limit else ox,
+            limit if oy > limit else -limit if oy < -limit else oy,
+        )
 
     def _liftoff(self, foot: Foot, obs: Observation, t: float) -> Foot:
         self._swing = foot

@@ -43,3 +43,17 @@ def test_backward_diagonal_with_quarter_turn_reaches_its_goal():
     assert summary["goal_error_m"] < 0.01
     assert summary["goal_error_deg"] < 2.0
     assert summary["stats"]["max_trunk_tilt_deg"] < 10.0
+
+
+def test_momentum_compensation_brings_the_cop_onto_the_desired_zmp():
+    """Compensating the legs' -dL/dt/(m g) (the plant's default) cuts the ZMP RMS of a walk."""
+    base = ["plant.kind=pybullet", "scenario.duration=6.0", "scenario.goals=[{t=0,x=0.4,y=0,yaw=0}]"]
+    rms = {}
+    for gain in (0.0, 1.0):
+        config = load_config(None, [*base, f"locomotion.momentum_gain={gain}"])
+        summary = summarize(simulate(config), config)
+        assert not summary["fell"], (gain, summary["fall_reason"])
+        assert summary["goal_error_m"] < 0.01
+        rms[gain] = summary["zmp_tracking_rms_m"]
+    assert rms[1.0] < 0.75 * rms[0.0], rms
+    assert rms[1.0] < 0.012, rms

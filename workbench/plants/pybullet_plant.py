@@ -114,9 +114,21 @@ def load_robot(cid: int, robot: RobotDescription) -> tuple[int, dict[str, int]]:
     return body, links
 
 
-def quat_to_matrix(quat: tuple[float, float, float, float]) -> np.ndarray:
-    """Rotation matrix of a PyBullet quaternion (x, y, z, w)."""
-    return np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3)
+def quat_to_matrix(quat: tuple[float, float, float, float]) -> tuple[float, ...]:
+    """Rotation matrix of a unit quaternion (x, y, z, w), row-major as 9 floats.
+
+    Plain floats: the observation works on 3-vectors, where numpy's per-call overhead
+    (about 1 us an operation) costs more than the arithmetic.
+    """
+    x, y, z, w = quat
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz = x * y, x * z, y * z
+    wx, wy, wz = w * x, w * y, w * z
+    return (
+        1.0 - 2.0 * (yy + zz), 2.0 * (xy - wz), 2.0 * (xz + wy),
+        2.0 * (xy + wz), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wx),
+        2.0 * (xz - wy), 2.0 * (yz + wx), 1.0 - 2.0 * (xx + yy),
+    )  # fmt: skip
 
 
 @PLANTS.register("pybullet")
@@ -132,8 +144,10 @@ class PybulletPlant(Plant):
     # paper scenario here; ``measured`` falls within seconds; on paper_a ``reference`` and
     # ``admittance`` walk with 54 and 61 mm ZMP RMS against 19 mm), and lifts off only once
     # the law's ZMP is 15 mm inside
-    # the support sole (at the edge, the foot rolls as it takes the whole weight).
-    locomotion_defaults = {"feedback": "blend", "liftoff_margin": 0.015}
+    # the support sole (at the edge, the foot rolls as it takes the whole weight). The law
+    # compensates the legs' angular-momentum CoP offset -dL/dt/(m g) (``momentum_gain``):
+    # on paper_a the ZMP RMS falls from 17.7 to 8.8 mm (paper_b 13.4 to 7.9 mm).
+    locomotion_defaults = {"feedback": "blend", "liftoff_margin": 0.015, "momentum_gain": 1.0}
 
     def __init__(self, params: PybulletParams, robot: RobotDescription, dt: float) -> None:
         super().__init__(params, robot, dt)
@@ -176,7 +190,7 @@ class PybulletPlant(Plant):
         self._kp = [params.position_gain] * n
         self._kd = [params.velocity_gain] * n
         dyn = pb.getDynamicsInfo(self.body, -1, physicsClientId=cid)
-        self._p_trunk_inertial = np.array(dyn[3])  # inertial frame origin in the trunk link frame
+        self._p_trunk_inertial = tuple(map(float, dyn[3]))  # inertial frame origin in the trunk link frame
         self._q_trunk_inertial = dyn[4]
         self._pin_q_index = np.array(
             [self._model.joints[self._model.getJointId(n)].idx_q for n in robot.joint_names]
@@ -209,7 +223,7 @@ class PybulletPlant(Plant):
         q_joints = kin.q_joints
         R = T_trunk[:3, :3]
         quat = pin.Quaternion(R).coeffs()  # x, y, z, w
-        p_inertial = T_trunk[:3, 3] + R @ self._p_trunk_inertial
+        p_inertial = T_trunk[:3, 3] + R @ np.array(self._p_trunk_inertial)
         pb.resetBasePositionAndOrientation(self.body, p_inertial.tolist(), quat.tolist(), physicsClientId=cid)
         pb.resetBaseVelocity(self.body, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], physicsClientId=cid)
         for j, q in zip(self._joints, q_joints, strict=True):
@@ -266,36 +280,47 @@ class PybulletPlant(Plant):
         body = self.body
         p_inertial, quat = pb.getBasePositionAndOrientation(body, physicsClientId=cid)
         v_inertial, omega = pb.getBaseVelocity(body, physicsClientId=cid)
-        R = quat_to_matrix(quat)
-        offset = R @ self._p_trunk_inertial
-        p_trunk = np.array(p_inertial) - offset
-        # v_trunk = v_inertial - omega x offset (written out: np.cross costs ~15 us a call)
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = quat_to_matrix(quat)
+        # trunk link frame = inertial frame minus R times the inertial offset; its velocity
+        # v_inertial - omega x offset (plain floats, see quat_to_matrix)
+        bx, by, bz = self._p_trunk_inertial
+        ox, oy, oz = (
+            r00 * bx + r01 * by + r02 * bz,
+            r10 * bx + r11 * by + r12 * bz,
+            r20 * bx + r21 * by + r22 * bz,
+        )
         wx, wy, wz = omega
-        ox, oy, oz = offset
-        v_trunk = np.array((
-            v_inertial[0] - (wy * oz - wz * oy),
-            v_inertial[1] - (wz * ox - wx * oz),
-            v_inertial[2] - (wx * oy - wy * ox),
-        ))  # fmt: skip
-        omega = np.array(omega)
+        vx = v_inertial[0] - (wy * oz - wz * oy)
+        vy = v_inertial[1] - (wz * ox - wx * oz)
+        vz = v_inertial[2] - (wx * oy - wy * ox)
+        trunk_z = p_inertial[2] - oz
         states = pb.getJointStates(body, self._joints, physicsClientId=cid)
         q_joints = np.array([s[0] for s in states])
         dq_joints = np.array([s[1] for s in states])
         q, v = self._q, self._v
-        q[:3] = p_trunk
+        q[0], q[1], q[2] = p_inertial[0] - ox, p_inertial[1] - oy, trunk_z
         q[3:7] = quat  # pinocchio's free flyer: x, y, z, qx, qy, qz, qw
         q[self._pin_q_index] = q_joints
-        v[:3] = R.T @ v_trunk  # local frame
-        v[3:6] = R.T @ omega
+        # base velocities in the local frame (R^T times the world ones)
+        v[0], v[1], v[2] = (
+            r00 * vx + r10 * vy + r20 * vz,
+            r01 * vx + r11 * vy + r21 * vz,
+            r02 * vx + r12 * vy + r22 * vz,
+        )
+        v[3], v[4], v[5] = (
+            r00 * wx + r10 * wy + r20 * wz,
+            r01 * wx + r11 * wy + r21 * wz,
+            r02 * wx + r12 * wy + r22 * wz,
+        )
         v[self._pin_v_index] = dq_joints
         model, data = self._model, self._data
-        com = pin.centerOfMass(model, data, q, v)
-        vcom = data.vcom[0]
+        com = pin.centerOfMass(model, data, q, v).tolist()
+        vcom = data.vcom[0].tolist()
         feet = []
         for frame in self._foot_frames:
             M = pin.updateFramePlacement(model, data, frame)
-            Rf, pf = M.rotation, M.translation
-            feet.append((Pose2(float(pf[0]), float(pf[1]), math.atan2(Rf[1, 0], Rf[0, 0])), float(pf[2])))
+            Rf, pf = M.rotation, M.translation.tolist()
+            feet.append((Pose2(pf[0], pf[1], math.atan2(Rf[1, 0], Rf[0, 0])), pf[2]))
         # contacts: CoP and feet in contact; any other link on the floor is a fall
         force = [0.0, 0.0]
         fx = fy = ftot = 0.0
@@ -317,8 +342,8 @@ class PybulletPlant(Plant):
         threshold = self.params.contact_force
         obs = Observation(
             t=self.t,
-            p_world_com=(float(com[0]), float(com[1]), float(com[2])),
-            v_world_com=(float(vcom[0]), float(vcom[1]), float(vcom[2])),
+            p_world_com=(com[0], com[1], com[2]),
+            v_world_com=(vcom[0], vcom[1], vcom[2]),
             T_world_left=feet[0][0],
             T_world_right=feet[1][0],
             z_left=feet[0][1],
@@ -329,10 +354,11 @@ class PybulletPlant(Plant):
             q_joints=q_joints,
             dq_joints=dq_joints,
         )
-        tilt = math.acos(min(1.0, max(-1.0, R[2, 2])))
-        self.max_tilt_rad = max(self.max_tilt_rad, tilt)
+        tilt = math.acos(min(1.0, max(-1.0, r22)))
+        if tilt > self.max_tilt_rad:
+            self.max_tilt_rad = tilt
         if not self.fall.fell:
-            if p_trunk[2] < self.params.min_trunk_height:
+            if trunk_z < self.params.min_trunk_height:
                 self._fall(self.t, "trunk_low")
             elif tilt > self._max_tilt:
                 self._fall(self.t, "trunk_tilted")
