@@ -120,9 +120,33 @@ the applied ZMP alone set the ZMP back by half a cycle at every solve: negligibl
 planned jerk, and the commanded ZMP is its value at mid-cycle. A solve that fails (status
 not solved, error, non-finite) keeps the previous plan and is counted.
 
+Measured state (``feedback``, :mod:`controllers.com.reference`)
+-----------------------------------------------------------------
+``measured`` (the default, the original and the behaviour on ``lipm``): every solve restarts
+from the measured COM state as above. With any other scheme the stage keeps a
+:class:`~controllers.com.reference.ComReference`: its position and velocity are the LIPM
+integrated with the commanded ZMP, the acceleration the planned jerk's; every cycle the
+measured state is folded in per the scheme (``blend``: pulled towards it by ``blend_gain``;
+``reference``: never; ``admittance``: the IK's COM target offset by the ZMP error), and a solve
+restarts from that reference, not from the measured state. Its COM (plus any admittance
+offset) is the IK's COM target, and the past positions of the ``mean`` velocity term are the
+reference's. On a position-servoed robot (``pybullet``, whose suggestion is ``blend``) the
+measured COM state is the servos' lag plus contact vibration, and the measured CoP that the
+restart acceleration uses jumps between sole corners: restarting from it every solve fell on
+``paper_a`` at 0.7 s. Blend gains 0.02 / 0.005 reached 1.9 s / 3.9-5.6 s there (module
+"Known limitations"), hence 0.005, the value ``placo-walk`` uses too. On ``pybullet`` the feet
+on the ground are commanded where they were put down (:class:`~controllers.base.PlacedFeet`),
+swings start from there, and the QP's soles are those poses (identical on ``lipm``).
+
 Disturbances (a tuning of the original's fixed period): besides every ``replan_period``, a
 solve runs at once when the measured capture point is farther than ``replan_tolerance``
-from the reference's (a push; counted as ``disturbance_solves``). With the 0.1 s period
+from the reference's (a push; counted as ``disturbance_solves``). Only with the ``measured``
+restart: with a reference scheme a solve starts from the reference, which holds of a push
+only what the scheme has folded in, so solving at once adds nothing, while the measured
+capture point differs from the reference's by the servo lag and contact noise (on
+``pybullet`` 2 mm was exceeded nearly every cycle: a solve every cycle, the footstep target
+moving with each, and falls on ``paper_a`` / ``paper_b`` at 3.9 / 5.4 s that the 0.1 s period
+alone avoided or postponed, module "Measured state"). With the 0.1 s period
 alone a 0.01 m/s lateral push 150 ms into the first double support was answered 50 ms
 later, when one jerk per axis remained before lift-off, too little to bring the capture
 point back: the robot fell; answered at once it absorbs 0.1 m/s.
@@ -145,6 +169,12 @@ Scaling from HRP-2 (digest: Herdt et al. 2010, jrl-walkgen) to the bundled robot
   feet are relatively wider), so the robot's own allowable region is used instead (0.10 to
   0.18 m lateral, -0.05 to 0.09 m forward, see :mod:`robots.mighty`).
 - ZMP margin 5 mm (7 % of the sole width; jrl-walkgen keeps a few cm on HRP-2's 0.14 m).
+  ``liftoff_margin`` (0 by default; ``pybullet`` suggests 15 mm) raises it for the samples
+  held by a single sole while walking: with the tiny centring weight the QP puts the ZMP
+  against the margin of the new support sole's outer edge as it transfers, and on
+  ``pybullet`` the foot then rolls on that edge as it takes the whole weight (measured CoP
+  at the sole corner, then a fall outwards on ``paper_a`` at 3.1 s). The hull of the current
+  double support keeps ``zmp_margin``.
 - Hip-yaw limits: the robot's relative foot yaw range (-15, +25) deg.
 """
 
@@ -159,7 +189,8 @@ from typing import Any
 
 import numpy as np
 
-from controllers.base import LocomotionStage
+from controllers.base import LocomotionStage, PlacedFeet
+from controllers.com.reference import ComReference, FeedbackParams
 from controllers.com.zmp_stepping import min_acceleration_step
 from controllers.geometry import contains, halfplanes, is_convex_ccw, support_polygon
 from controllers.mpc.prediction import advance, prediction
@@ -171,9 +202,23 @@ from robots import RobotDescription, Sole
 
 
 @dataclass(frozen=True)
-class HerdtMpcParams:
-    """Parameters of the ``herdt-mpc`` stage (origin of each default in the module doc)."""
+class HerdtMpcParams(FeedbackParams):
+    """Parameters of the ``herdt-mpc`` stage (origin of each default in the module doc).
 
+    The feedback settings (first, :class:`~controllers.com.reference.FeedbackParams`) choose
+    the state a solve starts from (module docstring, "Measured state"): ``measured``, the
+    original, restarts from the measured COM; the other schemes from the stage's own
+    reference, which the measured state enters per the scheme.
+    """
+
+    blend_gain: float = param(
+        0.005,
+        "-",
+        "share of the measured-minus-reference error removed per cycle (blend; 0.005 measured on "
+        "pybullet, module docstring)",
+        ge=0.0,
+        le=1.0,
+    )
     sampling_period: float = param(0.1, "s", "MPC sampling period T (Herdt: 0.1 s)", gt=0.0)
     horizon: int = param(16, "-", "number N of samples in the horizon (Herdt: 16)", ge=1)
     single_support_time: float = param(0.7, "s", "single-support duration (Herdt: 0.7 s)", gt=0.0)
@@ -210,6 +255,13 @@ class HerdtMpcParams:
     weight_zmp: float = param(1e-6, "-", "beta: ZMP centring weight (Herdt: 1e-6)", gt=0.0)
     weight_jerk: float = param(1e-5, "-", "gamma: jerk weight (Herdt: 1e-5)", gt=0.0)
     zmp_margin: float = param(0.005, "m", "the ZMP is kept this far inside the soles", ge=0.0)
+    liftoff_margin: float = param(
+        0.0,
+        "m",
+        "while walking, the ZMP is kept at least this far inside a single supporting sole, from "
+        "lift-off on (0: zmp_margin everywhere; module docstring)",
+        ge=0.0,
+    )
     step_region: tuple[tuple[float, float], ...] | None = param(
         None,
         "m",
@@ -455,6 +507,7 @@ def build_qp(
     region: tuple[tuple[float, float], ...],
     margin: float,
     weights: tuple[float, float, float],
+    sole_margin: float | None = None,
     velocity_map: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     terminal_capture: bool = False,
 ) -> HerdtQp:
@@ -472,6 +525,8 @@ def build_qp(
         sole: sole rectangle in the foot frame; ``sole_centre`` its centre there.
         region: footstep polygon (left foot in the right foot's frame).
         margin: ZMP margin [m].
+        sole_margin: ZMP margin in a single supporting sole (a sample without a hull) [m];
+            None: ``margin``.
         weights: (alpha, beta, gamma).
         velocity_map: ``(A, b_x, b_y)`` with the tracked velocity ``V = A U + b`` per axis
             (see :func:`mean_velocity_map`); None tracks the instantaneous velocity.
@@ -548,7 +603,7 @@ def build_qp(
     sample: list[int] = []
     foot_col: list[int] = []
     hulls: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-    sole_bounds = _sole_rows(0.0, sole, margin)[1]
+    sole_bounds = _sole_rows(0.0, sole, margin if sole_margin is None else sole_margin)[1]
     for j, s in enumerate(supports):
         if s.hull is not None:
             key = id(s.hull)
@@ -928,6 +983,13 @@ class HerdtMpc(LocomotionStage):
         self._force_solve = True
         self._cx = (0.0, 0.0, 0.0)
         self._cy = (0.0, 0.0, 0.0)
+        # the COM reference the measured state enters (None: 'measured', restart at each solve)
+        self.reference = (
+            None
+            if self.params.feedback == "measured"
+            else ComReference.from_params(self.params, self.zeta, self.dt)
+        )
+        self.placed = PlacedFeet()  # where the feet were put down (grounded feet commanded there)
         self._last_zmp: tuple[float, float] | None = None  # commanded ZMP of the last cycle
         self._zmp_lead = (0.0, 0.0)  # planned ZMP change from that cycle's middle to its end [m]
         self._history = _History(self.params.velocity_window_steps * (self.k_ds + self.k_ss) + 1)
@@ -941,7 +1003,10 @@ class HerdtMpc(LocomotionStage):
         self._reset_state()
         k = self._cycle(obs)
         self._origin = k
-        self._init_reference(obs)
+        self.placed.reset(obs)
+        if self.reference is not None:
+            self.reference.reset(obs)
+        self._cx, self._cy = self._measured_state(obs)
         self._history.fill(obs.p_world_com[:2])
         self._trunk_yaw = obs.T_world_body.yaw
 
@@ -982,6 +1047,19 @@ class HerdtMpc(LocomotionStage):
     ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         """LIPM state ``(x, xd, xdd)`` per axis a solve starts from (module docstring).
 
+        With a reference scheme (``feedback`` other than ``measured``) the solve starts from
+        the reference itself, into which the measured state has already been folded this
+        cycle (module docstring, "Measured state"); else from :meth:`_measured_state`.
+        """
+        if self.reference is not None:
+            return self._cx, self._cy
+        return self._measured_state(obs)
+
+    def _measured_state(
+        self, obs: Observation
+    ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """The measured LIPM state ``(x, xd, xdd)`` per axis (the ``measured`` restart).
+
         Position and velocity are the measured ones; the acceleration is ``zeta^2 (x - z)``
         with ``z`` the ZMP *now*: the last applied (measured) ZMP, which held over the last
         cycle and so stands for its middle, advanced by the planned ZMP change over the half
@@ -1001,6 +1079,15 @@ class HerdtMpc(LocomotionStage):
 
     def _init_reference(self, obs: Observation) -> None:
         self._cx, self._cy = self._restart_state(obs)
+
+    def _fold_in_measured(self, obs: Observation) -> None:
+        """Fold the measured state into the reference, per the feedback scheme (every cycle)."""
+        ref = self.reference
+        if ref is None:
+            return
+        ref.update(obs)
+        self._cx = (ref.x, ref.vx, self._cx[2])
+        self._cy = (ref.y, ref.vy, self._cy[2])
 
     def sole_centre_world(self, pose: Pose2) -> tuple[float, float]:
         """World position of the sole centre of a foot at ``pose``."""
@@ -1068,8 +1155,8 @@ class HerdtMpc(LocomotionStage):
         self._origin = k
         self._ds_cycles = self.k_start
         self._swing = self._choose_first_swing(obs, goal)
-        self._support_pose = obs.foot(self._swing.other)
-        self._swing_pose0 = obs.foot(self._swing)
+        self._support_pose = self.placed[self._swing.other]
+        self._swing_pose0 = self.placed[self._swing]
         self._target = None
         self._frozen = False
         self._force_solve = True
@@ -1080,8 +1167,8 @@ class HerdtMpc(LocomotionStage):
         self._origin = k
         self._ds_cycles = self.k_ds
         self._swing = self._swing.other
-        self._support_pose = obs.foot(self._swing.other)
-        self._swing_pose0 = obs.foot(self._swing)
+        self._support_pose = self.placed[self._swing.other]
+        self._swing_pose0 = self.placed[self._swing]
         number = self._stats.touchdowns + 1
         self._target = self._plan.footsteps.get(number) if self._plan is not None else None
         self._frozen = False
@@ -1101,7 +1188,7 @@ class HerdtMpc(LocomotionStage):
             return False
         x, y, _ = obs.p_world_com
         vx, vy, _ = obs.v_world_com
-        hull = support_polygon(obs.T_world_left, obs.T_world_right, self.sole)
+        hull = support_polygon(self.placed.left, self.placed.right, self.sole)
         return contains(hull, x + vx / self.zeta, y + vy / self.zeta, self.params.zmp_margin)
 
     # -- the QP of one solve -------------------------------------------------------------
@@ -1165,7 +1252,7 @@ class HerdtMpc(LocomotionStage):
                 supports.append(SampleSupport(refs[i - 1]))
             elif tau < ds_list[i] and i == 0:
                 if hull_now is None:
-                    hull_now = support_polygon(self._support_pose, obs.foot(self._swing), self.sole)
+                    hull_now = support_polygon(self._support_pose, self.placed[self._swing], self.sole)
                 supports.append(SampleSupport(refs[0], hull=hull_now))
             else:
                 supports.append(SampleSupport(refs[i]))
@@ -1179,11 +1266,12 @@ class HerdtMpc(LocomotionStage):
         c_x, c_y = self._restart_state(obs)
         if self._mode == STAND:
             ref_v = np.zeros((len(grid), 2))
-            hull = support_polygon(obs.T_world_left, obs.T_world_right, self.sole)
-            lc = self.sole_centre_world(obs.T_world_left)
-            rc = self.sole_centre_world(obs.T_world_right)
+            left, right = self.placed.left, self.placed.right
+            hull = support_polygon(left, right, self.sole)
+            lc = self.sole_centre_world(left)
+            rc = self.sole_centre_world(right)
             centre = (0.5 * (lc[0] + rc[0]), 0.5 * (lc[1] + rc[1]))
-            foot = FootRef(obs.T_world_left.yaw, pose=obs.T_world_left)
+            foot = FootRef(left.yaw, pose=left)
             supports = [SampleSupport(foot, hull=hull, centre=centre)] * len(grid)
             steps: list[StepPreview] = []
             support_pose = None
@@ -1214,6 +1302,7 @@ class HerdtMpc(LocomotionStage):
             sole_centre=self.sole_centre,
             region=self.region,
             margin=p.zmp_margin,
+            sole_margin=max(p.zmp_margin, p.liftoff_margin) if self._mode == WALK else None,
             weights=(p.weight_velocity, p.weight_zmp, p.weight_jerk),
             terminal_capture=p.terminal_constraint == "capture",
         )
@@ -1282,7 +1371,11 @@ class HerdtMpc(LocomotionStage):
     def step(self, obs: Observation, goal: Pose2) -> Command:
         p = self.params
         k = self._cycle(obs)
-        self._history.append(obs.p_world_com[:2])
+        self._fold_in_measured(obs)
+        ref = self.reference
+        # past COM positions of the 'mean' velocity term: the measured ones, or the
+        # reference's when solves start from the reference (one consistent COM path)
+        self._history.append(obs.p_world_com[:2] if ref is None else (ref.x, ref.y))
         self._advance_trunk_yaw(obs, goal)
         self.sub_timings_ns["qp"] = 0
         self.sub_timings_ns["qp_build"] = 0
@@ -1308,7 +1401,7 @@ class HerdtMpc(LocomotionStage):
             self._frozen = True
             st.frozen_targets += 1
         due = self._force_solve or self._last_solve is None or k - self._last_solve >= self.k_replan
-        if not due and self._capture_point_error(obs) > p.replan_tolerance:
+        if not due and ref is None and self._capture_point_error(obs) > p.replan_tolerance:
             due = True  # a disturbance: re-plan now rather than at the next period
             st.disturbance_solves += 1
         if due:
@@ -1325,11 +1418,21 @@ class HerdtMpc(LocomotionStage):
         mx, my = advance(self._cx, jx, 0.5 * h), advance(self._cy, jy, 0.5 * h)
         zmp = (mx[0] - inv * mx[2], my[0] - inv * my[2])
         self._cx, self._cy = advance(self._cx, jx, h), advance(self._cy, jy, h)
+        ref = self.reference
+        if ref is not None:
+            # the reference's position and velocity: the LIPM under the commanded ZMP
+            ref.integrate(zmp)
+            self._cx = (ref.x, ref.vx, self._cx[2])
+            self._cy = (ref.y, ref.vy, self._cy[2])
+            p_world_com = ref.com_target()
+        else:
+            p_world_com = (self._cx[0], self._cy[0])
         self._last_zmp = zmp
         end = (self._cx[0] - inv * self._cx[2], self._cy[0] - inv * self._cy[2])
         self._zmp_lead = (end[0] - zmp[0], end[1] - zmp[1])
 
-        T_world_left, T_world_right = obs.T_world_left, obs.T_world_right
+        # grounded feet are commanded where they were put down, not at their measured poses
+        T_world_left, T_world_right = self.placed.left, self.placed.right
         z_left = z_right = 0.0
         phase = Phase.DOUBLE
         touchdown = False
@@ -1343,7 +1446,7 @@ class HerdtMpc(LocomotionStage):
             tau = k - self._origin
             if tau >= self._ds_cycles and target is not None:
                 if tau == self._ds_cycles:
-                    pose = obs.foot(swing)
+                    pose = self.placed[swing]
                     self._swing_state = [pose.x, pose.y, pose.yaw, 0.0, 0.0, 0.0]
                 pose, z, touchdown = self._swing_motion(target, k, time_left)
                 if swing is Foot.LEFT:
@@ -1356,7 +1459,7 @@ class HerdtMpc(LocomotionStage):
                 self._origin += 1
         command = Command(
             phase=phase,
-            p_world_com=(self._cx[0], self._cy[0], self.robot.com_height),
+            p_world_com=(p_world_com[0], p_world_com[1], self.robot.com_height),
             v_world_com=(self._cx[1], self._cy[1], 0.0),
             p_world_zmp=zmp,
             T_world_left=T_world_left,
@@ -1370,6 +1473,7 @@ class HerdtMpc(LocomotionStage):
         )
         if touchdown:
             st.touchdowns += 1
+            self.placed.put(swing, T_world_left if swing is Foot.LEFT else T_world_right)
             landed = Observation(
                 t=obs.t + h, p_world_com=obs.p_world_com, v_world_com=obs.v_world_com,
                 T_world_left=T_world_left, T_world_right=T_world_right, z_left=0.0, z_right=0.0,

@@ -242,3 +242,37 @@ def test_terminal_capture_constraint_holds():
     support = qp.supports[-1]
     pose = support.foot.pose if support.foot.pose is not None else poses[support.foot.index]
     assert in_sole(pose, stage.sole, cp[0], cp[1], stage.params.zmp_margin - TOL), (cp, pose)
+
+
+def test_first_goal_of_paper_a_on_pybullet_with_the_placo_ik():
+    """2.5 s of paper_a on pybullet: no fall, plant suggestions taken, blended reference, feet held."""
+    pytest.importorskip("pybullet")
+    pytest.importorskip("placo")
+    from workbench.loop import simulate
+    from workbench.metrics import COL, summarize
+
+    config = load_config(
+        str(resolve_config("paper_a")),
+        ["plant.kind=pybullet", "locomotion.kind=herdt-mpc", "scenario.duration=2.5"],
+    )
+    assert config.locomotion["feedback"] == "blend"  # the plant's suggestions, taken by the stage
+    assert config.locomotion["liftoff_margin"] == pytest.approx(0.015)
+    result = simulate(config)
+    summary = summarize(result, config)
+    assert not summary["fell"], summary["fall_reason"]
+    stats = summary["stats"]
+    assert stats["touchdowns"] >= 2
+    assert stats["max_trunk_tilt_deg"] < 5.0
+    assert stats["disturbance_solves"] == 0  # the reference restart re-plans on the period only
+    assert stats["qp_failures"] == 0
+    trace = result.trace
+    # the IK's COM target is the stage's reference, which the measured COM follows within 1 cm
+    dx = trace[:, COL["com_x"]] - trace[:, COL["com_ref_x"]]
+    dy = trace[:, COL["com_y"]] - trace[:, COL["com_ref_y"]]
+    error = np.hypot(dx, dy)
+    assert np.max(error) < 0.01
+    # the grounded feet stay where they were put: no creep in the first double support
+    before_liftoff = trace[:, COL["t"]] < 0.3
+    for foot in ("left", "right"):
+        for axis in ("x", "y"):
+            assert np.ptp(trace[before_liftoff, COL[f"{foot}_{axis}"]]) < 0.002, (foot, axis)
