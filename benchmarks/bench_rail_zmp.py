@@ -45,9 +45,11 @@ def main() -> None:
             per_stage.setdefault("footstep+com", []).append(
                 (result.timings_ns["footstep"] + result.timings_ns["com"]) / 1e3
             )
-        print(f"  {name}: {result.sim_time_s:.1f} s simulated in {result.wall_time_s:.3f} s, {rtf:.1f}x real time")
+        print(
+            f"  {name}: {result.sim_time_s:.1f} s simulated in {result.wall_time_s:.3f} s, {rtf:.1f}x real time"
+        )
         tr = result.trace
-        for row in tr[:: 50]:
+        for row in tr[::50]:
             left = Pose2(row[COL["left_x"]], row[COL["left_y"]], row[COL["left_yaw"]])
             right = Pose2(row[COL["right_x"]], row[COL["right_y"]], row[COL["right_yaw"]])
             goal = Pose2(row[COL["goal_x"]], row[COL["goal_y"]], row[COL["goal_yaw"]])

@@ -36,7 +36,12 @@ def variants(only: list[str] | None, replan: float | None) -> list[tuple[str, li
 
             extra = [] if replan is None else [f"locomotion.replan_period={replan}"]
             for solver in available_solvers():
-                out.append((f"herdt-mpc/{solver}", [f"locomotion.kind={kind}", f"locomotion.solver={solver}", *extra]))
+                out.append(
+                    (
+                        f"herdt-mpc/{solver}",
+                        [f"locomotion.kind={kind}", f"locomotion.solver={solver}", *extra],
+                    )
+                )
         else:
             out.append((kind, [f"locomotion.kind={kind}"]))
     return out
@@ -74,10 +79,16 @@ def main() -> None:
         rows.append((label, figures, qp_us, ", ".join(outcome)))
     base = next((r[1] for r in rows if r[0] == "rail-zmp"), None)
     print(f"locomotion compute per cycle on {args.plant}, all cycles of {', '.join(SCENARIOS)} [us]")
-    print(f"{'stack':24s} {'median':>9s} {'p99':>9s} {'max':>10s}   {'x median':>9s} {'x p99':>8s}   QP solve median/p99   outcome")
+    print(
+        f"{'stack':24s} {'median':>9s} {'p99':>9s} {'max':>10s}   {'x median':>9s} {'x p99':>8s}   QP solve median/p99   outcome"
+    )
     for label, (med, p99, mx), qp_us, outcome in rows:
         ratio = f"{med / base[0]:9.1f} {p99 / base[1]:8.1f}" if base else f"{'-':>9s} {'-':>8s}"
-        qp_text = f"{np.median(qp_us):8.1f} / {np.percentile(qp_us, 99):8.1f}" if qp_us is not None and qp_us.size else " " * 19
+        qp_text = (
+            f"{np.median(qp_us):8.1f} / {np.percentile(qp_us, 99):8.1f}"
+            if qp_us is not None and qp_us.size
+            else " " * 19
+        )
         print(f"{label:24s} {med:9.2f} {p99:9.2f} {mx:10.1f}   {ratio}   {qp_text}   {outcome}")
 
 

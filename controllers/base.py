@@ -27,7 +27,7 @@ class NoParams:
     """A stage without parameters."""
 
 
-class Stage(ABC):
+class Stage(ABC):  # noqa: B024 - a base with no abstract method of its own
     """Shared base of all stages: parameters, robot, cycle and per-cycle sub-timings."""
 
     Params: ClassVar[type] = NoParams

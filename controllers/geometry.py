@@ -46,9 +46,7 @@ def convex_hull(points: list[Point] | tuple[Point, ...]) -> Polygon:
 
 
 @lru_cache(maxsize=64)
-def support_polygon(
-    T_world_left: Pose2 | None, T_world_right: Pose2 | None, sole: Sole
-) -> Polygon:
+def support_polygon(T_world_left: Pose2 | None, T_world_right: Pose2 | None, sole: Sole) -> Polygon:
     """Support polygon: the hull of the soles in contact (None for a foot in the air)."""
     points: list[Point] = []
     for pose in (T_world_left, T_world_right):
@@ -115,8 +113,7 @@ def in_sole(T_world_foot: Pose2, sole: Sole, x: float, y: float, margin: float =
     dx, dy = x - T_world_foot.x, y - T_world_foot.y
     lx, ly = c * dx + s * dy, -s * dx + c * dy
     return (
-        sole.x_min + margin <= lx <= sole.x_max - margin
-        and sole.y_min + margin <= ly <= sole.y_max - margin
+        sole.x_min + margin <= lx <= sole.x_max - margin and sole.y_min + margin <= ly <= sole.y_max - margin
     )
 
 

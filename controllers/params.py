@@ -99,7 +99,7 @@ def coerce(value: Any, tp: Any, where: str) -> Any:
             return tuple(coerce(v, args[0], f"{where}[{i}]") for i, v in enumerate(value))
         if len(value) != len(args):
             raise ParameterError(f"{where} = {value!r}: expected a list of {len(args)} items")
-        return tuple(coerce(v, a, f"{where}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
+        return tuple(coerce(v, a, f"{where}[{i}]") for i, (v, a) in enumerate(zip(value, args, strict=True)))
     raise ParameterError(f"{where}: unsupported parameter type {tp}")  # pragma: no cover
 
 

@@ -82,9 +82,7 @@ def locomotion_params(kind: str, settings: Mapping[str, Any]) -> dict[str, type]
     unavailable = {**STACKS.unavailable(), **LOCOMOTION_STAGES.unavailable()}
     if kind in unavailable:
         raise UnknownKindError(f"locomotion stage {kind!r} is unavailable: {unavailable[kind]}")
-    raise UnknownKindError(
-        f"unknown locomotion.kind {kind!r}; valid: {', '.join(locomotion_names())}"
-    )
+    raise UnknownKindError(f"unknown locomotion.kind {kind!r}; valid: {', '.join(locomotion_names())}")
 
 
 def split_settings(kind: str, settings: Mapping[str, Any], section: str = "locomotion") -> dict[str, Any]:

@@ -50,7 +50,9 @@ feedback ``admittance`` (COM target offset driven by desired-ZMP minus measured 
 instead of the pybullet plant's ``blend``: on PyBullet, with ``blend``, the measured CoP sat
 2 cm outside the desired one in single support (the heavy swing leg, 20 % of the mass, is
 not in the point-mass model) and G1 fell sideways after the first step; with
-``admittance`` it walks paper_a and paper_b. Herdt's MPC timings are left as they are: on
+``admittance`` it walks paper_a and paper_b. The leg angular-momentum compensation that
+the pybullet plant suggests (``momentum_gain = 1``, tuned on mighty) is turned off: with it
+G1 fell at 1.7 s on paper_a, without it it walks (measured on PyBullet). Herdt's MPC timings are left as they are: on
 ``lipm`` it walks paper_a on G1 with its 0.7 s + 0.1 s steps, and fell (2.4 s) with them
 scaled to 1.04 s + 0.15 s (its 1.6 s horizon then previews barely one step).
 """
@@ -110,6 +112,7 @@ FROUDE = math.sqrt(SCALE)  # time scale of dynamically similar motions, 1.49
 LOCOMOTION_DEFAULTS = (
     ("step_time", round(0.8 * FROUDE, 2)),  # zmp-stepping, preview: 1.19 s
     ("feedback", "admittance"),
+    ("momentum_gain", 0.0),  # zmp-stepping: the leg-momentum compensation is tuned on mighty
 )
 
 

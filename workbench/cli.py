@@ -21,7 +21,9 @@ def _print_summary(summary: dict, out: Path) -> None:
     status = f"FELL at {summary['fall_time_s']:.3f} s ({summary['fall_reason']})" if fell else "no fall"
     t = summary["timing_us"]
     loco = t.get("footstep+com", t["locomotion"])
-    print(f"{summary['scenario']}: {summary['locomotion']} + {summary['ik']} on {summary['plant']} ({summary['robot']})")
+    print(
+        f"{summary['scenario']}: {summary['locomotion']} + {summary['ik']} on {summary['plant']} ({summary['robot']})"
+    )
     print(f"  outcome      {status}; {summary['steps']} steps")
     print(
         f"  goal error   {summary['goal_error_m'] * 1e3:.1f} mm, {summary['goal_error_deg']:.2f} deg"
@@ -62,7 +64,10 @@ def cmd_run(args: argparse.Namespace) -> int:
                 out / "snapshots.png",
             )  # fmt: skip
         else:
-            print(f"workbench: note: plant {config.plant.kind!r} records no poses; no snapshots", file=sys.stderr)
+            print(
+                f"workbench: note: plant {config.plant.kind!r} records no poses; no snapshots",
+                file=sys.stderr,
+            )
     if args.json:
         print(json.dumps({k: v for k, v in summary.items() if k != "footsteps"}, indent=2))
     else:
@@ -106,7 +111,9 @@ def cmd_list(args: argparse.Namespace) -> int:
 def _print_tallies(rows: list[dict]) -> None:
     from workbench.suites.tally import tally
 
-    print(f"  {'stack':18s} {'plant':10s} {'runs':>5s} {'success':>8s} {'fell':>5s} {'failed':>6s} {'wall/run':>9s}")
+    print(
+        f"  {'stack':18s} {'plant':10s} {'runs':>5s} {'success':>8s} {'fell':>5s} {'failed':>6s} {'wall/run':>9s}"
+    )
     for t in tally(rows):
         wall = f"{t.median_wall_s:.2f} s" if t.median_wall_s is not None else "-"
         print(
@@ -131,9 +138,13 @@ def cmd_bench(args: argparse.Namespace) -> int:
         print(f"note: {note}")
     in_process = suite.executor == "in-process"
     if in_process and (args.workers or args.scheduler):
-        print(f"note: suite {suite.name} runs in-process (executor = \"in-process\"); --workers/--scheduler ignored")
+        print(
+            f'note: suite {suite.name} runs in-process (executor = "in-process"); --workers/--scheduler ignored'
+        )
     if args.dry_run:
-        print(f"{suite.name}: {len(expansion.runs)} runs ({expansion.duplicates} duplicates after --set removed)")
+        print(
+            f"{suite.name}: {len(expansion.runs)} runs ({expansion.duplicates} duplicates after --set removed)"
+        )
         for spec in expansion.runs[:10]:
             params = ", ".join(f"{k}={v}" for k, v in spec.params)
             print(f"  {spec.run_id} {spec.stack} {spec.plant} {spec.scenario} seed={spec.seed} {params}")
@@ -146,7 +157,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
             f"{suite.name}: {progress.planned} runs, {progress.skipped} already in {out}, "
             f"{progress.to_run} to run on {backend.description}"
         )
-        bars.append(tqdm(total=progress.to_run, unit="run", dynamic_ncols=True, disable=args.no_progress or None))
+        bars.append(
+            tqdm(total=progress.to_run, unit="run", dynamic_ncols=True, disable=args.no_progress or None)
+        )
 
     def on_row(progress, row) -> None:
         bar = bars[0]
@@ -190,7 +203,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run one simulation and write its results")
-    run.add_argument("config", nargs="?", help=f"TOML file or bundled scenario name (default: {DEFAULT_SCENARIO})")
+    run.add_argument(
+        "config", nargs="?", help=f"TOML file or bundled scenario name (default: {DEFAULT_SCENARIO})"
+    )
     run.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE", help="override a setting")
     run.add_argument("--out", help="output folder (default: a fresh folder under runs/)")
     run.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
@@ -206,14 +221,21 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("suite", help="suite TOML file or bundled suite name (benchmarks/suites/)")
     bench.add_argument("--out", help="results folder (default: results/<suite name>)")
     bench.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
-    bench.add_argument("--scheduler", metavar="ADDRESS", help="run on the Dask cluster at this scheduler address")
     bench.add_argument(
-        "--set", action="append", metavar="SECTION.KEY=VALUE", help="override a setting of every run (or suite.KEY)"
+        "--scheduler", metavar="ADDRESS", help="run on the Dask cluster at this scheduler address"
+    )
+    bench.add_argument(
+        "--set",
+        action="append",
+        metavar="SECTION.KEY=VALUE",
+        help="override a setting of every run (or suite.KEY)",
     )
     bench.add_argument("--dry-run", action="store_true", help="only expand the suite and print the run count")
     bench.add_argument("--no-progress", action="store_true", help="no progress bar")
     bench.set_defaults(func=cmd_bench)
-    report = sub.add_parser("report", help="write the Markdown and HTML comparison report of a results folder")
+    report = sub.add_parser(
+        "report", help="write the Markdown and HTML comparison report of a results folder"
+    )
     report.add_argument("results", help="results folder written by `workbench bench`")
     report.add_argument("--out", help="report folder (default: <results>/report)")
     report.set_defaults(func=cmd_report)

@@ -68,7 +68,6 @@ def simulate(config: RunConfig, progress: Any = None) -> RunResult:
         progress: optional callable ``progress(t)`` called about every simulated second.
     """
     robot, dt = config.robot, config.dt
-    scenario = config.scenario
     with silenced_fds():  # C++ libraries (PyBullet, PlaCo) print while loading models
         plant = PLANTS.get(config.plant.kind)(config.plant.params, robot, dt)
         locomotion = build_locomotion(config.locomotion_kind, config.locomotion, robot, dt)

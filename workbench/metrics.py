@@ -57,7 +57,8 @@ def zmp_tracking_rms(trace: np.ndarray) -> float:
     if trace.size == 0:
         return math.nan
     d = np.hypot(
-        trace[:, COL["zmp_des_x"]] - trace[:, COL["zmp_x"]], trace[:, COL["zmp_des_y"]] - trace[:, COL["zmp_y"]]
+        trace[:, COL["zmp_des_x"]] - trace[:, COL["zmp_x"]],
+        trace[:, COL["zmp_des_y"]] - trace[:, COL["zmp_y"]],
     )
     d = d[np.isfinite(d)]
     return float(np.sqrt(np.mean(d * d))) if d.size else math.nan
@@ -94,7 +95,9 @@ def summarize(result: RunResult, config: Any) -> dict[str, Any]:
         "timing_us": stages,
         "sim_time_s": round(result.sim_time_s, 6),
         "wall_time_s": round(result.wall_time_s, 4),
-        "real_time_factor": round(result.sim_time_s / result.wall_time_s, 2) if result.wall_time_s > 0 else None,
+        "real_time_factor": round(result.sim_time_s / result.wall_time_s, 2)
+        if result.wall_time_s > 0
+        else None,
         "stats": result.stats,
     }
 

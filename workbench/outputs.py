@@ -35,7 +35,9 @@ def read_trace(path: Path) -> np.ndarray:
     return np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
 
 
-def write_run(out: Path, config: RunConfig, result: RunResult, summary: dict[str, Any], plots: bool = True) -> dict[str, Path]:
+def write_run(
+    out: Path, config: RunConfig, result: RunResult, summary: dict[str, Any], plots: bool = True
+) -> dict[str, Path]:
     """Write everything of one run into ``out``; returns the files written."""
     out.mkdir(parents=True, exist_ok=True)
     files = {"summary": out / "summary.json", "trace": out / "trace.csv"}

@@ -1,28 +1,5 @@
 """Keeping C++ libraries' console output (PyBullet, PlaCo) out of the CLI's output."""
 
-from __future__ import annotations
+from controllers.quiet import silenced_fds
 
-import contextlib
-import os
-import sys
-from collections.abc import Iterator
-
-
-@contextlib.contextmanager
-def silenced_fds() -> Iterator[None]:
-    """Redirect file descriptors 1 and 2 to /dev/null (catches C/C++ ``printf`` too)."""
-    sys.stdout.flush()
-    sys.stderr.flush()
-    saved = [os.dup(1), os.dup(2)]
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, 1)
-        os.dup2(devnull, 2)
-        yield
-    finally:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os.dup2(saved[0], 1)
-        os.dup2(saved[1], 2)
-        for fd in (*saved, devnull):
-            os.close(fd)
+__all__ = ["silenced_fds"]

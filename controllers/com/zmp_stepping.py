@@ -53,9 +53,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.base import ComStage
+from controllers.base import ComStage, PlacedFeet
+from controllers.com.reference import ComReference, FeedbackParams
 from controllers.geometry import clip_to_sole, in_sole, project, support_polygon
-from controllers.com.reference import FEEDBACK_SCHEMES, ComReference
 from controllers.params import ParameterError, param
 from controllers.registry import COM_STAGES
 from controllers.types import Command, Foot, FootstepPlan, Observation, Phase, Pose2, mid_pose, wrap_angle
@@ -63,8 +63,8 @@ from robots import GRAVITY, RobotDescription
 
 
 @dataclass(frozen=True)
-class ZmpSteppingParams:
-    """Parameters of the ZMP-stepping COM stage."""
+class ZmpSteppingParams(FeedbackParams):
+    """Parameters of the ZMP-stepping COM stage (the feedback settings are inherited)."""
 
     step_time: float = param(0.8, "s", "stepping time T from the start of a step to touchdown", gt=0.0)
     min_remaining_time: float = param(
@@ -82,19 +82,6 @@ class ZmpSteppingParams:
     liftoff_margin: float = param(
         0.0, "m", "lift-off once the law's ZMP is this far inside the support sole", ge=0.0
     )
-    feedback: str = param(
-        "measured", "-", "COM state entering the law", choices=FEEDBACK_SCHEMES
-    )
-    blend_gain: float = param(
-        0.02, "-", "share of the measured-minus-reference error removed per cycle (blend)", ge=0.0, le=1.0
-    )
-    admittance_gain: float = param(
-        0.5, "1/s", "gain k of the COM-target offset driven by desired-ZMP minus CoP (admittance)", ge=0.0
-    )
-    admittance_leak: float = param(
-        2.0, "1/s", "rate at which the admittance offset decays back to zero", ge=0.0, le=100.0
-    )
-    admittance_limit: float = param(0.02, "m", "bound on each component of the admittance offset", gt=0.0)
     momentum_gain: float = param(
         0.0,
         "-",
@@ -130,7 +117,9 @@ def zmp_law(xi: float, p: float, s: float, zeta: float, remaining: float) -> flo
     return p + 2.0 * (xi - p - e * (s - p)) / (1.0 - e * e)
 
 
-def min_acceleration_step(x: float, v: float, target: float, remaining: float, h: float) -> tuple[float, float]:
+def min_acceleration_step(
+    x: float, v: float, target: float, remaining: float, h: float
+) -> tuple[float, float]:
     """Advance by ``h`` along the minimum-acceleration cubic reaching ``target`` at rest.
 
     The cubic's initial acceleration is eq. (16), ``6/T ((x_d - x)/T - 2 v / 3)``.
@@ -246,14 +235,11 @@ class ZmpStepping(ComStage):
         self._reset_state()
 
     def _reset_state(self) -> None:
-        p = self.params
-        self.reference = ComReference(
-            p.feedback, self.zeta, self.dt, p.blend_gain, p.admittance_gain, p.admittance_leak, p.admittance_limit
-        )
+        self.reference = ComReference.from_params(self.params, self.zeta, self.dt)
         self._t_touchdown: float | None = None
         self._swing: Foot | None = None
         self._t_liftoff = 0.0
-        self._placed: list[Pose2 | None] = [None, None]  # where each foot was last put down
+        self._placed = PlacedFeet()  # where each foot was last put down
         self._swing_state = [0.0] * 6  # x, y, yaw and their rates
         self._target: Pose2 | None = None
         self.steps = 0
@@ -265,7 +251,7 @@ class ZmpStepping(ComStage):
         if self._momentum is not None:
             self._momentum.reset()
         self.reference.reset(obs)
-        self._placed = [obs.T_world_left, obs.T_world_right]
+        self._placed.reset(obs)
 
     def stats(self) -> dict:
         return {
@@ -346,14 +332,14 @@ class ZmpStepping(ComStage):
         # with stance_relative, the law works in the IK's world: the feet on the ground where
         # they were placed, consistent with the reference state
         if relative:
-            left, right = self._placed[0], self._placed[1]
+            left, right = self._placed.left, self._placed.right
         else:
             left, right = obs.T_world_left, obs.T_world_right
         sole = self._sole
         # the feet on the ground are held where they were put down (the IK's own poses),
         # not at their measured poses: fed back through the IK, the measured poses of
         # loaded feet close a loop through the servos that vibrates in double support
-        T_world_left, T_world_right = self._placed
+        T_world_left, T_world_right = self._placed.left, self._placed.right
         z_left = z_right = 0.0
         touchdown = False
         phase = Phase.DOUBLE
@@ -433,7 +419,7 @@ class ZmpStepping(ComStage):
             touchdown=touchdown,
         )
         if touchdown:
-            self._placed[swing] = T_world_left if swing is Foot.LEFT else T_world_right
+            self._placed.put(swing, T_world_left if swing is Foot.LEFT else T_world_right)
             self._swing = None
             self._t_touchdown = None
             self._time_left = None

@@ -60,6 +60,7 @@ from controllers.registry import FOOTSTEP_STAGES
 from controllers.types import Foot, FootstepPlan, Observation, Pose2, mid_pose, wrap_angle
 from robots import RobotDescription
 
+
 @dataclass(frozen=True)
 class VirtualRailParams:
     """Parameters of the virtual-rail footstep stage."""
@@ -96,7 +97,10 @@ class VirtualRailParams:
         0.005, "m", "time-aware region: the ZMP is assumed this far inside the support sole", ge=0.0
     )
     freeze_time: float = param(
-        0.0, "s", "the swing target stops moving this long before touchdown (0: re-evaluated to the end)", ge=0.0
+        0.0,
+        "s",
+        "the swing target stops moving this long before touchdown (0: re-evaluated to the end)",
+        ge=0.0,
     )
 
 
@@ -170,7 +174,9 @@ class VirtualRail(FootstepStage):
         self._centre = (0.5 * (sole.x_min + sole.x_max), 0.5 * (sole.y_min + sole.y_max))
         m = params.reach_margin
         if not (sole.x_min + m < sole.x_max - m and sole.y_min + m < sole.y_max - m):
-            raise ParameterError(f"reach_margin = {m} m: leaves nothing of the {sole.length} x {sole.width} m sole")
+            raise ParameterError(
+                f"reach_margin = {m} m: leaves nothing of the {sole.length} x {sole.width} m sole"
+            )
         self._zmp_box = (sole.x_min + m, sole.x_max - m, sole.y_min + m, sole.y_max - m)
         self._zeta = robot.zeta
         self.constrained = 0  # cycles whose target the time-aware region moved
@@ -307,7 +313,11 @@ class VirtualRail(FootstepStage):
     def _nearest_reachable(self, body0: Pose2, goal: Pose2, support: Pose2, swing: Foot, box: tuple) -> Pose2:
         """The box point nearest the unconstrained target, projected back into the region."""
         s = self.largest_s(body0, goal, support, swing)
-        target = self.rail_point(body0, goal, swing, s) if s is not None else self._fallback(body0, goal, support, swing)
+        target = (
+            self.rail_point(body0, goal, swing, s)
+            if s is not None
+            else self._fallback(body0, goal, support, swing)
+        )
         side = swing.side
         rel = wrap_angle(target.yaw - support.yaw)
         c, sn = math.cos(rel), math.sin(rel)
@@ -363,7 +373,10 @@ class VirtualRail(FootstepStage):
             self.evaluations += 1
         if self.params.time_aware and time_to_touchdown is not None and plan.swing is not None:
             zeta = self._zeta
-            xi = (obs.p_world_com[0] + obs.v_world_com[0] / zeta, obs.p_world_com[1] + obs.v_world_com[1] / zeta)
+            xi = (
+                obs.p_world_com[0] + obs.v_world_com[0] / zeta,
+                obs.p_world_com[1] + obs.v_world_com[1] / zeta,
+            )
             stance = (left, right)
             box = self.reachable_box(stance[plan.swing.other], plan.swing, xi, time_to_touchdown)
             if not self.centre_in_box(stance[plan.swing.other], plan.T_world_target, plan.swing, box):
@@ -448,7 +461,9 @@ class VirtualRail(FootstepStage):
             options.append((s, dist + self.w * dyaw, foot, target))
         if not options and capture is not None and swing_latched is not None:
             foot = swing_latched
-            return FootstepPlan(foot, self._nearest_reachable(body0, goal, stance[foot.other], foot, boxes[foot]), 0.0)
+            return FootstepPlan(
+                foot, self._nearest_reachable(body0, goal, stance[foot.other], foot, boxes[foot]), 0.0
+            )
         if not options:
             if swing_latched is not None:
                 foot = swing_latched

@@ -22,8 +22,6 @@ from __future__ import annotations
 
 import contextlib
 import importlib.util
-import os
-import sys
 import time
 import warnings
 from dataclasses import dataclass
@@ -33,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from controllers.params import ParameterError
+from controllers.quiet import silenced_fds
 
 QPSOLVERS_NAMES = ("osqp", "daqp", "proxqp", "clarabel", "quadprog")
 """qpsolvers back-ends this module supports (when installed)."""
@@ -66,7 +65,7 @@ def available_solvers() -> tuple[str, ...]:
     if importlib.util.find_spec("casadi") is not None:
         import casadi
 
-        with _quiet_fds():
+        with silenced_fds():
             names += [f"casadi-{p}" for p in CASADI_PLUGINS if casadi.has_conic(p)]
     return tuple(names)
 
@@ -80,28 +79,6 @@ def check_solver(name: str) -> None:
     why = "not installed" if name in known else "unknown QP solver"
     hint = " (pip install qpsolvers[open_source_solvers] casadi)" if name in known else ""
     raise ParameterError(f"solver = {name!r}: {why}{hint}; installed: {', '.join(installed) or '(none)'}")
-
-
-@contextlib.contextmanager
-def _quiet_fds():
-    """Silence C-level stdout/stderr (solver banners) for the duration of the block."""
-    try:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        saved = (os.dup(1), os.dup(2))
-    except (OSError, ValueError):  # no real file descriptors (captured streams)
-        yield
-        return
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, 1)
-        os.dup2(devnull, 2)
-        yield
-    finally:
-        os.dup2(saved[0], 1)
-        os.dup2(saved[1], 2)
-        for fd in (*saved, devnull):
-            os.close(fd)
 
 
 class QpBackend:
@@ -155,7 +132,7 @@ class QpsolversBackend(QpBackend):
                 problem = qpsolvers.Problem(self._csc(P), q, self._csc(G), h)
             else:
                 problem = qpsolvers.Problem(P, q, G, h)
-            quiet = _quiet_fds() if self.name == "osqp" else contextlib.nullcontext()  # polish notes
+            quiet = silenced_fds() if self.name == "osqp" else contextlib.nullcontext()  # polish notes
             with warnings.catch_warnings(), quiet:
                 warnings.simplefilter("ignore")
                 solution = qpsolvers.solve_problem(problem, solver=self.name, initvals=x0, **self._options)
@@ -228,7 +205,7 @@ class CasadiBackend(QpBackend):
         if solver is None:
             casadi = self._casadi
             pattern = {"h": casadi.Sparsity.dense(n, n), "a": casadi.Sparsity.dense(m, n)}
-            with _quiet_fds():
+            with silenced_fds():
                 solver = casadi.conic(f"herdt_{n}_{m}", self.plugin, pattern, self._opts)
             self._solvers[key] = solver
         return solver
@@ -245,7 +222,7 @@ class CasadiBackend(QpBackend):
                 if lam is not None and self.plugin not in _NO_DUAL_WARM_START:
                     args["lam_a0"] = lam
             noisy = self.plugin == "osqp" or (self.plugin == "qpoases" and not self._last_lam)
-            with _quiet_fds() if noisy else contextlib.nullcontext():
+            with silenced_fds() if noisy else contextlib.nullcontext():
                 result = solver(**args)
             stats = solver.stats()
         except Exception as exc:  # noqa: BLE001 - a failing solver is an outcome, not a crash

@@ -58,12 +58,8 @@ constructor and the planning calls run with file descriptors 1 and 2 sent to /de
 
 from __future__ import annotations
 
-import contextlib
 import math
-import os
-import sys
 import time
-from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -73,29 +69,12 @@ from controllers.base import LocomotionStage, PlacedFeet
 from controllers.com.reference import ComReference, FeedbackParams
 from controllers.geometry import clip_to_sole, in_sole, project, support_polygon
 from controllers.params import ControllerError, ParameterError, param
+from controllers.quiet import silenced_fds
 from controllers.registry import LOCOMOTION_STAGES
 from controllers.types import Command, Foot, Observation, Phase, Pose2, mid_pose, wrap_angle
 from robots import GRAVITY, RobotDescription
 
 _SIDE = {Foot.LEFT: placo.HumanoidRobot_Side.left, Foot.RIGHT: placo.HumanoidRobot_Side.right}
-
-
-@contextlib.contextmanager
-def quiet_fds() -> Iterator[None]:
-    """Send file descriptors 1 and 2 to /dev/null for the duration (C++ output included)."""
-    sys.stdout.flush()
-    sys.stderr.flush()
-    saved = (os.dup(1), os.dup(2))
-    null = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(null, 1)
-        os.dup2(null, 2)
-        yield
-    finally:
-        os.dup2(saved[0], 1)
-        os.dup2(saved[1], 2)
-        for fd in (*saved, null):
-            os.close(fd)
 
 
 def T_world(pose: Pose2, z: float = 0.0) -> np.ndarray:
@@ -164,7 +143,7 @@ class PlacoWalk(LocomotionStage):
         super().__init__(params, robot, dt)
         if robot.urdf is None:
             raise ControllerError(f"placo-walk needs a URDF; robot {robot.name!r} has none")
-        with quiet_fds():
+        with silenced_fds():
             self.model = placo.HumanoidRobot(str(robot.urdf))
         self.parameters = self._humanoid_parameters()
         self.w = robot.rail_half_width
@@ -278,7 +257,7 @@ class PlacoWalk(LocomotionStage):
         self._configure(goal)
         swing = self.first_swing(obs, goal)
         placed = self.placed
-        with quiet_fds():
+        with silenced_fds():
             footsteps = self.planner.plan(_SIDE[swing], T_world(placed.left), T_world(placed.right))
             supports = placo.FootstepsPlanner.make_supports(
                 footsteps, t, True, self.parameters.has_double_support(), True
@@ -308,7 +287,7 @@ class PlacoWalk(LocomotionStage):
 
     def _replan(self, goal: Pose2, t: float) -> bool:
         self._configure(goal)
-        with quiet_fds():
+        with silenced_fds():
             supports = self.wpg.replan_supports(self.planner, self.trajectory, t, self._t_last_plan)
             trajectory = self.wpg.replan(supports, self.trajectory, t)
         if not trajectory.replan_success:

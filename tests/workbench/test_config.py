@@ -34,7 +34,9 @@ def test_set_reads_toml_values_and_bare_words():
 def test_set_overrides_file(tmp_path):
     """A --set value replaces the file's value."""
     path = tmp_path / "c.toml"
-    path.write_text('[locomotion]\nstep_time = 0.7\n[scenario]\nduration = 2.0\ngoals = [{t = 0, x = 0.1, y = 0}]\n')
+    path.write_text(
+        "[locomotion]\nstep_time = 0.7\n[scenario]\nduration = 2.0\ngoals = [{t = 0, x = 0.1, y = 0}]\n"
+    )
     config = load_config(path, ["locomotion.step_time=0.9"])
     assert config.locomotion["step_time"] == 0.9
 

@@ -72,13 +72,14 @@ def test_goal_given_standing_is_reached(goal):
 def test_goal_given_during_a_step_is_reached(goal, change_time):
     """A goal given mid-step with 0.4 s or more before touchdown is reached without a fall."""
     x, y, yaw = goal
-    _, result, summary = run_lipm("scenario.duration=25", goals_toml((0, 0.3, 0, 0), (change_time, x, y, yaw)))
+    _, result, summary = run_lipm(
+        "scenario.duration=25", goals_toml((0, 0.3, 0, 0), (change_time, x, y, yaw))
+    )
     from workbench.metrics import COL
 
     row = result.trace[int(round(change_time / 0.001))]
     assert row[COL["time_to_touchdown"]] >= 0.4 - 1e-9
     assert not summary["fell"] and summary["goal_reached"]
-
 
 
 def test_goal_change_just_before_touchdown_falls():
@@ -91,7 +92,9 @@ def test_goal_change_just_before_touchdown_falls():
 def test_run_stops_once_settled_at_the_last_goal():
     """With stop_when_settled, a run ends after standing that long at its last goal."""
     _, _, full = run_lipm("scenario.duration=12", goals_toml((0, 0.1, 0.0, 0.0)))
-    _, _, short = run_lipm("scenario.duration=12", "scenario.stop_when_settled=0.5", goals_toml((0, 0.1, 0.0, 0.0)))
+    _, _, short = run_lipm(
+        "scenario.duration=12", "scenario.stop_when_settled=0.5", goals_toml((0, 0.1, 0.0, 0.0))
+    )
     assert short["goal_reached"] and short["steps"] == full["steps"]
     assert short["sim_time_s"] == pytest.approx(full["time_to_reach_s"] + 0.5, abs=0.01)
     assert short["sim_time_s"] < 6.0

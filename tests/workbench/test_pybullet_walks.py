@@ -36,7 +36,8 @@ def test_half_turn_on_the_spot_does_not_fall():
 def test_backward_diagonal_with_quarter_turn_reaches_its_goal():
     """(-0.3, -0.3, -90 deg) from standing (it fell at 7.98 s) is reached without a fall."""
     config = load_config(
-        None, ["plant.kind=pybullet", "scenario.duration=10.0", "scenario.goals=[{t=0,x=-0.3,y=-0.3,yaw=-90}]"]
+        None,
+        ["plant.kind=pybullet", "scenario.duration=10.0", "scenario.goals=[{t=0,x=-0.3,y=-0.3,yaw=-90}]"],
     )
     summary = summarize(simulate(config), config)
     assert not summary["fell"], summary["fall_reason"]

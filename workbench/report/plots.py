@@ -32,17 +32,29 @@ def plot_xy(trace: np.ndarray, summary: dict[str, Any], goals: list[Any], sole: 
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 6))
     ax.plot(trace[:, COL["left_x"]], trace[:, COL["left_y"]], color="tab:blue", lw=0.8, label="left foot")
-    ax.plot(trace[:, COL["right_x"]], trace[:, COL["right_y"]], color="tab:orange", lw=0.8, label="right foot")
-    ax.plot(trace[:, COL["zmp_des_x"]], trace[:, COL["zmp_des_y"]], color="tab:purple", lw=0.7, label="desired ZMP")
+    ax.plot(
+        trace[:, COL["right_x"]], trace[:, COL["right_y"]], color="tab:orange", lw=0.8, label="right foot"
+    )
+    ax.plot(
+        trace[:, COL["zmp_des_x"]],
+        trace[:, COL["zmp_des_y"]],
+        color="tab:purple",
+        lw=0.7,
+        label="desired ZMP",
+    )
     ax.plot(trace[:, COL["com_x"]], trace[:, COL["com_y"]], color="black", lw=1.4, label="COM")
     for i, step in enumerate(summary.get("footsteps", [])):
         outline = _sole_outline(step["x_m"], step["y_m"], math.radians(step["yaw_deg"]), sole)
-        ax.plot(outline[:, 0], outline[:, 1], color="tab:green", lw=0.9, label="footsteps" if i == 0 else None)
+        ax.plot(
+            outline[:, 0], outline[:, 1], color="tab:green", lw=0.9, label="footsteps" if i == 0 else None
+        )
     for i, goal in enumerate(goals):
         x, y, yaw = goal.pose
         ax.plot(x, y, "o", color="red", ms=7, mfc="none", label="goals" if i == 0 else None)
         ax.arrow(x, y, 0.05 * math.cos(yaw), 0.05 * math.sin(yaw), color="red", head_width=0.012)
-        ax.annotate(f"{goal.t:g} s", (x, y), textcoords="offset points", xytext=(6, 6), fontsize=8, color="red")
+        ax.annotate(
+            f"{goal.t:g} s", (x, y), textcoords="offset points", xytext=(6, 6), fontsize=8, color="red"
+        )
     title = f"{summary['scenario']}: {summary['locomotion']} on {summary['plant']}"
     if summary.get("fell"):
         title += f" (fell at {summary['fall_time_s']:.2f} s: {summary['fall_reason']})"
@@ -63,14 +75,16 @@ def plot_zmp(trace: np.ndarray, summary: dict[str, Any], path: Path) -> Path:
     plt = _pyplot()
     fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
     t = trace[:, COL["t"]]
-    for ax, axis in zip(axes, ("x", "y")):
+    for ax, axis in zip(axes, ("x", "y"), strict=True):
         ax.plot(t, trace[:, COL[f"zmp_des_{axis}"]], lw=0.9, label="desired ZMP")
         ax.plot(t, trace[:, COL[f"zmp_{axis}"]], lw=0.7, label="measured ZMP", alpha=0.8)
         ax.plot(t, trace[:, COL[f"com_{axis}"]], lw=0.9, color="black", label="COM")
         ax.set_ylabel(f"{axis} [m]")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8, loc="best")
-    axes[0].set_title(f"{summary['scenario']}: ZMP tracking, RMS {summary['zmp_tracking_rms_m'] * 1e3:.1f} mm")
+    axes[0].set_title(
+        f"{summary['scenario']}: ZMP tracking, RMS {summary['zmp_tracking_rms_m'] * 1e3:.1f} mm"
+    )
     axes[1].set_xlabel("t [s]")
     fig.tight_layout()
     fig.savefig(path, dpi=110)

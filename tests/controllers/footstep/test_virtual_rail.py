@@ -99,7 +99,9 @@ def test_same_foot_steps_twice_when_better():
 def test_region_must_contain_canonical_stance(mighty):
     """A region that excludes the stance (0, 2w) is refused with a clear error."""
     params = build_params(
-        VirtualRailParams, {"region": [[-0.05, 0.13], [0.09, 0.13], [0.09, 0.18], [-0.05, 0.18]]}, "locomotion"
+        VirtualRailParams,
+        {"region": [[-0.05, 0.13], [0.09, 0.13], [0.09, 0.18], [-0.05, 0.18]]},
+        "locomotion",
     )
     with pytest.raises(ParameterError, match="canonical stance"):
         VirtualRail(params, mighty, 0.001)
@@ -108,7 +110,9 @@ def test_region_must_contain_canonical_stance(mighty):
 def test_region_must_be_convex_ccw(mighty):
     """A clockwise polygon is refused with a clear error."""
     params = build_params(
-        VirtualRailParams, {"region": [[-0.05, 0.18], [0.09, 0.18], [0.09, 0.10], [-0.05, 0.10]]}, "locomotion"
+        VirtualRailParams,
+        {"region": [[-0.05, 0.18], [0.09, 0.18], [0.09, 0.10], [-0.05, 0.10]]},
+        "locomotion",
     )
     with pytest.raises(ParameterError, match="counter-clockwise"):
         VirtualRail(params, mighty, 0.001)
@@ -157,7 +161,9 @@ def test_footstep_always_allowable_and_feet_apart(feet, gx, gy, gyaw, latched):
         assert plan.swing is latched
     support = right if plan.swing is Foot.LEFT else left
     assert rail.region.admits(support, plan.T_world_target, plan.swing)
-    assert not polygons_overlap(sole_polygon(support, robot.sole), sole_polygon(plan.T_world_target, robot.sole))
+    assert not polygons_overlap(
+        sole_polygon(support, robot.sole), sole_polygon(plan.T_world_target, robot.sole)
+    )
 
 
 # ------------------------------------------------------------------ time-aware region
@@ -180,7 +186,10 @@ def _late_retarget(mighty, new_target_of_box):
     while True:
         if target is None and com.time_to_touchdown is not None and com.time_to_touchdown <= 0.15:
             zeta = mighty.zeta
-            xi = (obs.p_world_com[0] + obs.v_world_com[0] / zeta, obs.p_world_com[1] + obs.v_world_com[1] / zeta)
+            xi = (
+                obs.p_world_com[0] + obs.v_world_com[0] / zeta,
+                obs.p_world_com[1] + obs.v_world_com[1] / zeta,
+            )
             box = rail.reachable_box(obs.T_world_right, Foot.LEFT, xi, com.time_to_touchdown)
             target = new_target_of_box(box, obs.T_world_right)
             plan = FootstepPlan(Foot.LEFT, target, 1.0)
@@ -219,7 +228,9 @@ def test_target_outside_reachable_set_is_missed(mighty):
 def test_adaptive_stack_survives_late_goal_change():
     """rail-zmp-adaptive survives the goal change 40 ms before touchdown that fells rail-zmp."""
     _, _, summary = run_lipm(
-        "scenario.duration=12", "locomotion.kind=rail-zmp-adaptive", goals_toml((0, 0.25, 0, 0), (2.36, 0.25, -0.25, -90))
+        "scenario.duration=12",
+        "locomotion.kind=rail-zmp-adaptive",
+        goals_toml((0, 0.25, 0, 0), (2.36, 0.25, -0.25, -90)),
     )
     assert not summary["fell"] and summary["goal_reached"]
     assert summary["stats"]["footstep_time_aware_corrections"] > 0

@@ -83,7 +83,11 @@ def test_small_push_is_absorbed_while_standing(mighty):
 
 @settings(max_examples=12, deadline=None)
 @given(
-    st.floats(-0.8, 0.8), st.floats(-0.8, 0.8), st.floats(-180, 180), st.floats(-1.0, 1.0), st.floats(-1.0, 1.0)
+    st.floats(-0.8, 0.8),
+    st.floats(-0.8, 0.8),
+    st.floats(-180, 180),
+    st.floats(-1.0, 1.0),
+    st.floats(-1.0, 1.0),
 )
 def test_applied_zmp_always_in_support_polygon(mighty, gx, gy, gyaw, jx, jy):
     """Property: with any goal and push, every applied ZMP lies in the contact soles' hull."""
