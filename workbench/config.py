@@ -14,18 +14,16 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import math
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import controllers
 from controllers.params import ParameterError, build_params, coerce, param_fields
 from controllers.registry import IK_STAGES, UnknownKindError
-from controllers.stacks import locomotion_names, locomotion_params, split_settings
-from robots import ROBOTS, RobotDescription, RobotError, get_robot
+from controllers.stacks import locomotion_params, split_settings
+from robots import RobotDescription, RobotError, get_robot
 from workbench.errors import ConfigError
 from workbench.plants import PLANTS
 from workbench.scenario import Scenario, parse_scenario, scenario_to_dict
@@ -221,19 +219,3 @@ def load_config(path: str | Path | None, overrides: Sequence[str] = ()) -> RunCo
         apply_override(data, assignment)
     return build_config(data, source=str(path) if path is not None else "")
 
-
-def list_kinds() -> dict[str, list[str]]:
-    """Registered names by section, for ``workbench list`` and error messages."""
-    return {
-        "robot": sorted(ROBOTS),
-        "plant": PLANTS.names(),
-        "locomotion": locomotion_names(),
-        "footstep": controllers.FOOTSTEP_STAGES.names(),
-        "com": controllers.COM_STAGES.names(),
-        "ik": IK_STAGES.names(),
-    }
-
-
-def is_finite_number(value: Any) -> bool:
-    """Whether ``value`` is a finite int or float (not a bool)."""
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)

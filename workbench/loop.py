@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from controllers import IK_STAGES, build_locomotion
-from controllers.types import Foot, Pose2, wrap_angle
+from controllers.types import Pose2, wrap_angle
 from workbench.config import RunConfig
 from workbench.plants import PLANTS
 from workbench.quiet import silenced_fds
@@ -32,9 +32,6 @@ TRACE_COLUMNS = (
 """Trace columns: SI units, yaw in rad; ``zmp`` is the applied (lipm) or measured ZMP;
 ``phase`` 0 double, 1 left support, 2 right support; ``swing`` -1 none, 0 left, 1 right."""
 
-STAGES = ("footstep", "com", "locomotion", "ik", "plant", "cycle")
-"""Timed stages; a plant with a physics engine adds ``physics`` (inside ``plant``) and
-``control``, the cycle without the physics step."""
 
 
 @dataclass
@@ -42,7 +39,9 @@ class RunResult:
     """Everything a run produced."""
 
     trace: np.ndarray  # (cycles, len(TRACE_COLUMNS))
-    timings_ns: dict[str, np.ndarray]  # stage -> per-cycle ns
+    # stage -> per-cycle ns: footstep and com (composed stacks), locomotion, ik, plant, cycle;
+    # a plant with a physics engine adds physics (inside plant) and control (cycle - physics)
+    timings_ns: dict[str, np.ndarray]
     footsteps: list[dict[str, Any]]
     fell: bool
     fall_time_s: float | None
@@ -207,7 +206,3 @@ def _at_goal(obs: Any, goal: Pose2) -> bool:
         and abs(math.degrees(wrap_angle(body.yaw - goal.yaw))) <= REACH_TOLERANCE_DEG
     )
 
-
-def foot_label(index: int) -> str:
-    """Trace ``swing`` code to a name."""
-    return "none" if index < 0 else Foot(index).label
