@@ -1,10 +1,11 @@
 """Compute per cycle of the paper's controller (`rail-zmp`) on the three paper scenarios.
 
-Prints, per stage, the median and p99 over every cycle of the three runs (lipm plant), the
-footstep stage's cost on a cache miss (a full search, as after every goal change or
-touchdown), and each run's real-time factor.
+Prints, per stage, the median and p99 over every cycle of the three runs (lipm plant by
+default; on pybullet also the physics step and the control cycle without it), the footstep
+stage's cost on a cache miss (a full search, as after every goal change or touchdown), and
+each run's real-time factor.
 
-    python benchmarks/bench_rail_zmp.py [--repeat N]
+    python benchmarks/bench_rail_zmp.py [--repeat N] [--plant lipm|pybullet]
 """
 
 from __future__ import annotations
@@ -31,12 +32,13 @@ def _stats(us: np.ndarray) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3, help="runs of each scenario")
+    parser.add_argument("--plant", default="lipm", help="plant kind (default lipm)")
     args = parser.parse_args()
     per_stage: dict[str, list[np.ndarray]] = {}
     cold_inputs = []
-    print(f"rail-zmp on lipm, {args.repeat} run(s) of each of {', '.join(SCENARIOS)}")
+    print(f"rail-zmp on {args.plant}, {args.repeat} run(s) of each of {', '.join(SCENARIOS)}")
     for name in SCENARIOS:
-        config = load_config(resolve_config(name), ["plant.kind=lipm"])
+        config = load_config(resolve_config(name), [f"plant.kind={args.plant}"])
         for _ in range(args.repeat):
             result = simulate(config)
             rtf = result.sim_time_s / result.wall_time_s
@@ -55,7 +57,8 @@ def main() -> None:
             goal = Pose2(row[COL["goal_x"]], row[COL["goal_y"]], row[COL["goal_yaw"]])
             cold_inputs.append((goal, left, right))
     print("per cycle, all cycles of all runs:")
-    for stage in ("footstep", "com", "footstep+com", "locomotion", "plant", "cycle"):
+    stages = ("footstep", "com", "footstep+com", "locomotion", "ik", "plant", "physics", "control", "cycle")
+    for stage in (s for s in stages if s in per_stage):
         print(f"  {stage:13s} {_stats(np.concatenate(per_stage[stage]))}")
     rail = VirtualRail(VirtualRailParams(), config.robot, config.dt)
     cold = []
