@@ -91,12 +91,12 @@ import scipy.linalg
 
 from controllers.base import ComStage, PlacedFeet
 from controllers.com.reference import ComReference, FeedbackParams
-from controllers.com.zmp_stepping import min_acceleration_step
 from controllers.geometry import clip_to_sole, in_sole, project, support_polygon
 from controllers.params import ParameterError, check_range, param
 from controllers.registry import COM_STAGES
 from controllers.stacks import register_stack
-from controllers.types import Command, Foot, FootstepPlan, Observation, Phase, Pose2, wrap_angle
+from controllers.swing import SwingFoot
+from controllers.types import Command, Foot, FootstepPlan, Observation, Phase, Pose2
 from robots import GRAVITY, RobotDescription
 
 # -- gains --------------------------------------------------------------------------------
@@ -347,7 +347,7 @@ class PreviewControl(ComStage):
         self._t_touchdown: float | None = None
         self._hold: tuple[float, float] = (0.0, 0.0)  # where the reference was held
         self._t_hold = 0.0  # from when the current ramp starts
-        self._swing_state = [0.0] * 6
+        self._swing_foot = SwingFoot(self._height, self.dt)
         self._postponed = False
         self._landed: Foot | None = None  # the foot whose touchdown no step followed yet
         self._ds = self.params.double_support_time  # initial double support of this step
@@ -557,25 +557,13 @@ class PreviewControl(ComStage):
     def _liftoff(self, obs: Observation, t: float) -> None:
         self._mode = _SWING
         self._t_liftoff = t
-        pose = self.placed[self._swing]
-        self._swing_state = [pose.x, pose.y, pose.yaw, 0.0, 0.0, 0.0]
+        self._swing_foot.start(self.placed[self._swing])
         self._replan_due = True
 
     def _swing_motion(self, t: float) -> tuple[Pose2, float, bool]:
         """Advance the swing foot one cycle; returns its pose, height and touchdown flag."""
-        st = self._swing_state
-        h = self.dt
-        target = self._target
-        time_left = self._t_touchdown - t
-        x, vx = min_acceleration_step(st[0], st[3], target.x, time_left, h)
-        y, vy = min_acceleration_step(st[1], st[4], target.y, time_left, h)
-        yaw_goal = st[2] + wrap_angle(target.yaw - st[2])
-        yaw, vyaw = min_acceleration_step(st[2], st[5], yaw_goal, time_left, h)
-        self._swing_state = [x, y, yaw, vx, vy, vyaw]
-        touchdown = time_left <= h + 1e-9
-        u = min(max((t + h - self._t_liftoff) / (self._t_touchdown - self._t_liftoff), 0.0), 1.0)
-        z = 0.0 if touchdown else self._height * math.sin(math.pi * u) ** 2
-        return Pose2(x, y, yaw), z, touchdown
+        progress = (t + self.dt - self._t_liftoff) / (self._t_touchdown - self._t_liftoff)
+        return self._swing_foot.advance(self._target, self._t_touchdown - t, progress)
 
     # -- one cycle ---------------------------------------------------------------------
 

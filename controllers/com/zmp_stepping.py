@@ -58,6 +58,7 @@ from controllers.com.reference import ComReference, FeedbackParams
 from controllers.geometry import clip_to_sole, in_sole, project, support_polygon
 from controllers.params import ParameterError, param
 from controllers.registry import COM_STAGES
+from controllers.swing import SwingFoot, min_acceleration_step  # noqa: F401 - re-exported
 from controllers.types import Command, Foot, FootstepPlan, Observation, Phase, Pose2, mid_pose, wrap_angle
 from robots import GRAVITY, RobotDescription
 
@@ -115,25 +116,6 @@ def zmp_law(xi: float, p: float, s: float, zeta: float, remaining: float) -> flo
     """Eq. (11), overflow-safe: the ZMP that puts the capture point on ``s`` at touchdown."""
     e = math.exp(-zeta * remaining)
     return p + 2.0 * (xi - p - e * (s - p)) / (1.0 - e * e)
-
-
-def min_acceleration_step(
-    x: float, v: float, target: float, remaining: float, h: float
-) -> tuple[float, float]:
-    """Advance by ``h`` along the minimum-acceleration cubic reaching ``target`` at rest.
-
-    The cubic's initial acceleration is eq. (16), ``6/T ((x_d - x)/T - 2 v / 3)``.
-    """
-    if remaining <= h:
-        return target, 0.0
-    T = remaining
-    e = target - x
-    a0 = 6.0 * e / (T * T) - 4.0 * v / T
-    jerk = -12.0 * e / (T * T * T) + 6.0 * v / (T * T)
-    return (
-        x + v * h + 0.5 * a0 * h * h + jerk * h * h * h / 6.0,
-        v + a0 * h + 0.5 * jerk * h * h,
-    )
 
 
 class LegMomentum:
@@ -240,7 +222,7 @@ class ZmpStepping(ComStage):
         self._swing: Foot | None = None
         self._t_liftoff = 0.0
         self._placed = PlacedFeet()  # where each foot was last put down
-        self._swing_state = [0.0] * 6  # x, y, yaw and their rates
+        self._swing_foot = SwingFoot(self._height, self.dt)
         self._target: Pose2 | None = None
         self.steps = 0
         self.postponed = 0
@@ -448,21 +430,10 @@ class ZmpStepping(ComStage):
         if self._t_touchdown - t < self.params.min_swing_time:
             self._t_touchdown = t + self.params.min_swing_time
             self.postponed += 1
-        pose = self._placed[foot]
-        self._swing_state = [pose.x, pose.y, pose.yaw, 0.0, 0.0, 0.0]
+        self._swing_foot.start(self._placed[foot])
         return foot
 
     def _swing_motion(self, target: Pose2, t: float, time_left: float) -> tuple[Pose2, float, bool]:
         """Advance the swing foot one cycle; returns its pose, height and touchdown flag."""
-        st = self._swing_state
-        h = self.dt
-        x, vx = min_acceleration_step(st[0], st[3], target.x, time_left, h)
-        y, vy = min_acceleration_step(st[1], st[4], target.y, time_left, h)
-        yaw_goal = st[2] + wrap_angle(target.yaw - st[2])
-        yaw, vyaw = min_acceleration_step(st[2], st[5], yaw_goal, time_left, h)
-        self._swing_state = [x, y, yaw, vx, vy, vyaw]
-        touchdown = time_left <= h + 1e-9
-        duration = self._t_touchdown - self._t_liftoff
-        u = min(max((t + h - self._t_liftoff) / duration, 0.0), 1.0)
-        z = 0.0 if touchdown else self._height * math.sin(math.pi * u) ** 2
-        return Pose2(x, y, yaw), z, touchdown
+        progress = (t + self.dt - self._t_liftoff) / (self._t_touchdown - self._t_liftoff)
+        return self._swing_foot.advance(target, time_left, progress)

@@ -191,12 +191,12 @@ import numpy as np
 
 from controllers.base import LocomotionStage, PlacedFeet
 from controllers.com.reference import ComReference, FeedbackParams
-from controllers.com.zmp_stepping import min_acceleration_step
 from controllers.geometry import contains, halfplanes, is_convex_ccw, support_polygon
 from controllers.mpc.prediction import advance, prediction
 from controllers.mpc.qp import QpOutcome, check_solver, make_backend
 from controllers.params import ParameterError, param
 from controllers.registry import LOCOMOTION_STAGES
+from controllers.swing import SwingFoot
 from controllers.types import Command, Foot, Observation, Phase, Pose2, mid_pose, wrap_angle
 from robots import RobotDescription, Sole
 
@@ -977,7 +977,7 @@ class HerdtMpc(LocomotionStage):
         self._swing_pose0: Pose2 | None = None  # swing foot before lift-off
         self._target: Pose2 | None = None
         self._frozen = False
-        self._swing_state = [0.0] * 6
+        self._swing_foot = SwingFoot(self.swing_height, self.dt)
         self._plan: _Plan | None = None
         self._last_solve: int | None = None
         self._force_solve = True
@@ -1447,7 +1447,7 @@ class HerdtMpc(LocomotionStage):
             if tau >= self._ds_cycles and target is not None:
                 if tau == self._ds_cycles:
                     pose = self.placed[swing]
-                    self._swing_state = [pose.x, pose.y, pose.yaw, 0.0, 0.0, 0.0]
+                    self._swing_foot.start(pose)
                 pose, z, touchdown = self._swing_motion(target, k, time_left)
                 if swing is Foot.LEFT:
                     T_world_left, z_left = pose, z
@@ -1484,14 +1484,5 @@ class HerdtMpc(LocomotionStage):
 
     def _swing_motion(self, target: Pose2, k: int, time_left: float) -> tuple[Pose2, float, bool]:
         """Advance the swing foot one cycle along (16); returns its pose, height, touchdown flag."""
-        st = self._swing_state
-        h = self.dt
-        x, vx = min_acceleration_step(st[0], st[3], target.x, time_left, h)
-        y, vy = min_acceleration_step(st[1], st[4], target.y, time_left, h)
-        yaw_goal = st[2] + wrap_angle(target.yaw - st[2])
-        yaw, vyaw = min_acceleration_step(st[2], st[5], yaw_goal, time_left, h)
-        self._swing_state = [x, y, yaw, vx, vy, vyaw]
-        touchdown = time_left <= h + 1e-9
-        u = min(max((k + 1 - self._origin - self._ds_cycles) / self.k_ss, 0.0), 1.0)
-        z = 0.0 if touchdown else self.swing_height * math.sin(math.pi * u) ** 2
-        return Pose2(x, y, yaw), z, touchdown
+        progress = (k + 1 - self._origin - self._ds_cycles) / self.k_ss
+        return self._swing_foot.advance(target, time_left, progress)
