@@ -89,6 +89,9 @@ class PlacedFeet:
 class FootstepStage(Stage):
     """Discrete stage: which foot steps next, and where."""
 
+    # the COM stage it is composed with (set by ComposedLocomotion), for its COM state
+    com_stage: ComStage | None = None
+
     @abstractmethod
     def plan(
         self,
@@ -136,6 +139,10 @@ class ComStage(Stage):
     def time_to_touchdown(self) -> float | None:
         """Time left in the current step [s], None when no step is under way."""
 
+    def capture_point(self) -> tuple[float, float] | None:
+        """Capture point of the stage's own COM state [m], None if it keeps none."""
+        return None
+
 
 class LocomotionStage(Stage):
     """Observation and goal in, command out, every cycle."""
@@ -153,6 +160,7 @@ class ComposedLocomotion(LocomotionStage):
         self.footstep = footstep
         self.com = com
         com.lookahead = footstep
+        footstep.com_stage = com
         self.name = name
         self.sub_timings_ns = {"footstep": 0, "com": 0}
 

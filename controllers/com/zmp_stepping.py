@@ -246,6 +246,9 @@ class ZmpStepping(ComStage):
     def swing_latched(self) -> Foot | None:
         return self._swing
 
+    def capture_point(self) -> tuple[float, float]:
+        return self.reference.capture_point()
+
     @property
     def time_to_touchdown(self) -> float | None:
         return self._time_left

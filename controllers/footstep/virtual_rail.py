@@ -43,7 +43,11 @@ only when its target is out of reach is the largest ``s`` searched again on the 
 box as an extra constraint. If no rail point is both allowable and reachable, the target is
 the point of the box nearest to the unconstrained target (projected back into the region).
 As ``T`` shrinks the box shrinks around the point the capture point is heading to, so a late
-goal change moves the target only as far as the ZMP can still carry the COM.
+goal change moves the target only as far as the ZMP can still carry the COM. The capture
+point is the COM stage's own (its reference state, :meth:`ComStage.capture_point`) when it
+keeps one, else the measured one: on ``pybullet`` the measured capture point's noise made
+the box correct the target almost every cycle and the robot fell on paper_a at 7.3 s; with
+the reference it walks paper_a and paper_b.
 """
 
 from __future__ import annotations
@@ -372,11 +376,13 @@ class VirtualRail(FootstepStage):
             self._cache_key, self._cache_plan = key, plan
             self.evaluations += 1
         if self.params.time_aware and time_to_touchdown is not None and plan.swing is not None:
-            zeta = self._zeta
-            xi = (
-                obs.p_world_com[0] + obs.v_world_com[0] / zeta,
-                obs.p_world_com[1] + obs.v_world_com[1] / zeta,
-            )
+            xi = self.com_stage.capture_point() if self.com_stage is not None else None
+            if xi is None:  # no COM stage state: the measured capture point
+                zeta = self._zeta
+                xi = (
+                    obs.p_world_com[0] + obs.v_world_com[0] / zeta,
+                    obs.p_world_com[1] + obs.v_world_com[1] / zeta,
+                )
             stance = (left, right)
             box = self.reachable_box(stance[plan.swing.other], plan.swing, xi, time_to_touchdown)
             if not self.centre_in_box(stance[plan.swing.other], plan.T_world_target, plan.swing, box):
