@@ -75,35 +75,23 @@ import pinocchio as pin
 from scipy.linalg import lapack
 
 from controllers.base import IkStage
-from controllers.params import ParameterError, param
+from controllers.ik.common import IkModelError, IkTaskParams
+from controllers.params import param
 from controllers.registry import IK_STAGES
 from controllers.types import Command, Observation, Pose2, mid_pose
 from robots import RobotDescription
 
 
-class LmIkModelError(ParameterError):
-    """The robot description has no full model usable by the IK."""
-
-
 @dataclass(frozen=True)
-class LmIkParams:
-    """Parameters of the Levenberg-Marquardt IK."""
+class LmIkParams(IkTaskParams):
+    """Parameters of the Levenberg-Marquardt IK (task weights from :class:`IkTaskParams`)."""
 
-    support_weight: float = param(1000.0, "-", "weight of the support foot frame task(s)", gt=0.0)
-    swing_weight: float = param(100.0, "-", "weight of the swing foot frame task", gt=0.0)
-    com_weight: float = param(100.0, "-", "weight of the COM task", gt=0.0)
-    trunk_weight: float = param(1.0, "-", "weight of the trunk orientation task", gt=0.0)
     bias: float = param(1e-3, "-", "constant part W_bar of the damping W_N = E I + W_bar", gt=0.0)
     iterations: int = param(2, "-", "LM iterations per control cycle", gt=0)
     max_retries: int = param(4, "-", "retries of a step that would raise E, each with more damping", ge=0)
     retry_factor: float = param(10.0, "-", "damping multiplier of a retried step", gt=1.0)
-    velocity_limits: bool = param(True, "-", "clamp the joint change per cycle to the URDF velocity limits")
     lock_at_limits: bool = param(
         True, "-", "re-solve a step without the joints it would carry past their position limits"
-    )
-    reset_iterations: int = param(400, "-", "iterations at reset to reach the standing posture", gt=0)
-    reset_tolerance: float = param(
-        1e-6, "m", "reset stops when the COM and feet errors are below this", gt=0.0
     )
 
 
@@ -136,22 +124,20 @@ class LmKinematics:
 
     def __init__(self, robot: RobotDescription, params: LmIkParams, dt: float) -> None:
         if robot.urdf is None or not robot.joint_names:
-            raise LmIkModelError(f"robot {robot.name!r} has no full model (urdf and joint_names)")
+            raise IkModelError(f"robot {robot.name!r} has no full model (urdf and joint_names)")
         self.description = robot
         self.params = params
         self.dt = dt
         model = pin.buildModelFromUrdf(str(robot.urdf), pin.JointModelFreeFlyer())
         names = [model.names[j] for j in range(2, model.njoints)]
         if sorted(names) != sorted(robot.joint_names):
-            raise LmIkModelError(
-                f"URDF joints {names} differ from the description's {list(robot.joint_names)}"
-            )
+            raise IkModelError(f"URDF joints {names} differ from the description's {list(robot.joint_names)}")
         self.model = model
         self._q_index = np.array([model.joints[model.getJointId(n)].idx_q for n in robot.joint_names])
         frame_names = (*robot.foot_frames, robot.trunk_frame)
         for name in frame_names:
             if not model.existFrame(name):
-                raise LmIkModelError(f"robot {robot.name!r}: frame {name!r} not in the URDF")
+                raise IkModelError(f"robot {robot.name!r}: frame {name!r} not in the URDF")
         self._frames = [model.getFrameId(f) for f in frame_names]
         nv = model.nv
         self.q = pin.neutral(model)

@@ -38,35 +38,23 @@ import numpy as np
 import placo
 
 from controllers.base import IkStage
-from controllers.params import ParameterError, param
+from controllers.ik.common import IkModelError, IkTaskParams
+from controllers.params import param
 from controllers.registry import IK_STAGES
 from controllers.types import Command, Observation, Pose2, mid_pose
 from robots import RobotDescription
 
 
-class IkModelError(ParameterError):
-    """The robot description has no full model usable by the IK."""
-
-
 @dataclass(frozen=True)
-class PlacoIkParams:
-    """Parameters of the PlaCo whole-body IK."""
+class PlacoIkParams(IkTaskParams):
+    """Parameters of the PlaCo whole-body IK (task weights from :class:`IkTaskParams`)."""
 
-    support_weight: float = param(1000.0, "-", "weight of the support foot frame task(s)", gt=0.0)
-    swing_weight: float = param(100.0, "-", "weight of the swing foot frame task", gt=0.0)
-    com_weight: float = param(100.0, "-", "weight of the COM task", gt=0.0)
-    trunk_weight: float = param(1.0, "-", "weight of the trunk orientation task", gt=0.0)
     regularization: float = param(1e-5, "-", "weight of the regularisation task", gt=0.0)
     momentum_weight: float = param(
         0.0, "-", "weight of a centroidal angular momentum task regulating L to zero (0: none)", ge=0.0
     )
     momentum_mask: str = param(
         "xy", "-", "axes of the angular momentum task (world frame)", choices=("xy", "xyz")
-    )
-    velocity_limits: bool = param(True, "-", "enforce the URDF joint velocity limits per cycle")
-    reset_iterations: int = param(400, "-", "solver iterations at reset to reach the standing posture", gt=0)
-    reset_tolerance: float = param(
-        1e-6, "m", "reset stops when the COM and feet errors are below this", gt=0.0
     )
 
 
