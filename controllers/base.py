@@ -143,6 +143,10 @@ class ComStage(Stage):
         """Capture point of the stage's own COM state [m], None if it keeps none."""
         return None
 
+    def swing_state(self) -> tuple[Pose2, tuple[float, float, float]] | None:
+        """Commanded pose and rates (x, y [m/s], yaw [rad/s]) of the foot in the air, if any."""
+        return None
+
 
 class LocomotionStage(Stage):
     """Observation and goal in, command out, every cycle."""

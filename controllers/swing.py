@@ -26,6 +26,28 @@ def min_acceleration_step(
     )
 
 
+def reach_interval(x: float, v: float, remaining: float, max_acceleration: float) -> tuple[float, float]:
+    """Targets the cubic of (16) can land on from ``(x, v)`` with ``|acceleration| <= A``.
+
+    The cubic from ``(x, v)`` to ``x + e`` at rest in ``T`` has its acceleration linear in
+    time, ``6 e / T^2 - 4 v / T`` at the start and ``-6 e / T^2 + 2 v / T`` at the end,
+    so ``|a| <= A`` over the motion holds exactly when ``e`` lies in::
+
+        [max(4 v T, 2 v T) / 6 - A T^2 / 6,  min(4 v T, 2 v T) / 6 + A T^2 / 6]
+
+    When that is empty (``|v| > A T``: the foot cannot stop in time) the interval collapses
+    to its midpoint ``x + v T / 2``, the landing point of the least-acceleration cubic.
+    """
+    T = max(remaining, 0.0)
+    vt = v * T
+    half = max_acceleration * T * T / 6.0
+    lo = max(4.0 * vt, 2.0 * vt) / 6.0 - half
+    hi = min(4.0 * vt, 2.0 * vt) / 6.0 + half
+    if lo > hi:
+        lo = hi = 0.5 * vt
+    return x + lo, x + hi
+
+
 class SwingFoot:
     """Planar state of a swing foot moved by eq. (16), with a ``h sin^2(pi u)`` lift.
 
@@ -47,6 +69,11 @@ class SwingFoot:
     def start(self, pose: Pose2) -> None:
         """Lift-off from ``pose``, at rest."""
         self._state = (pose.x, pose.y, pose.yaw, 0.0, 0.0, 0.0)
+
+    def state(self) -> tuple[Pose2, tuple[float, float, float]]:
+        """The commanded planar pose and its rates (x, y [m/s], yaw [rad/s])."""
+        x, y, yaw, vx, vy, vyaw = self._state
+        return Pose2(x, y, yaw), (vx, vy, vyaw)
 
     def advance(self, target: Pose2, time_left: float, progress: float) -> tuple[Pose2, float, bool]:
         """Move one cycle towards ``target``, due in ``time_left`` [s].

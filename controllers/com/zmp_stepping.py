@@ -10,8 +10,9 @@ written here in the form that cannot overflow for large ``zeta T``::
 ``T_min`` (``min_remaining_time``, at least one control cycle) floors the remaining time,
 since the gain grows as ``1 / sinh(zeta T)``. A floor longer than the cycle makes the law
 aim at a touchdown later than the real one in the last cycles, which saturates the ZMP and
-leaves the capture point short (on lipm: 1.8 mm with a 10 ms floor, 0.00002 mm with 1 ms). The ZMP is then saturated into the support polygon: the hull of both
-soles in double support, the support sole in single support.
+leaves the capture point short (on lipm: 1.8 mm with a 10 ms floor, 0.00002 mm with 1 ms).
+The ZMP is then saturated into the support polygon: the hull of both soles in double
+support, the support sole in single support.
 
 A step runs as follows. When the footstep stage asks for a step, its touchdown time is set
 ``step_time`` ahead. The ZMP law runs in double support until its (unsaturated) ZMP lies in
@@ -33,14 +34,28 @@ the ``T -> infinity`` limit of (11) and Sugihara's best regulator with ``q1 = q2
 Which COM state enters the law is the ``feedback`` setting, see
 :mod:`controllers.com.reference`.
 
+**Two worlds** (``stance_relative``, ``target_relative``; with ``blend`` or ``admittance``).
+The IK's world is where the feet were put down; the measured world is where they are. A
+support foot that slipped (turned by a few degrees after a hard landing, on ``pybullet``)
+makes them differ by a rigid motion. The measured COM and CoP are moved into the IK's world
+with the stance feet (``stance_relative``), and so is the footstep target, which the
+footstep stage computes in the measured world from the measured feet: it is commanded at
+``T_placed T_measured^-1 T_target`` of the support foot (``target_relative``), so that it
+lands where it was asked relative to the foot it is stepping from. Without that, the slip of
+the support foot offsets every landing, and a foot whose measured pose is off its goal while
+its commanded pose is on it steps on the spot forever (found on ``pybullet``, ``paper_c``;
+with it ``rail-zmp`` reaches paper_c there, 0.1 mm). :meth:`ZmpStepping.capture_point` and
+:meth:`ZmpStepping.swing_state` give the footstep stage their values in the measured world.
+
 **The legs' angular momentum** (``momentum_gain``, off by default). On a multibody robot the
 CoP is the LIPM's ZMP of the COM motion plus ``(-dL_y/dt, dL_x/dt) / (m g)``, ``L`` the
 centroidal angular momentum: the swinging leg's. With the COM following a reference
 integrated with the law's ZMP, that term is where the CoP misses the law's ZMP (on
 ``pybullet``, ``mighty``: 6 mm outwards in mid single support, 20 mm before a touchdown,
-25 mm in the first 20 ms after it; 17.7 mm RMS over ``paper_a``, 8.8 mm compensated). With the term ``d`` (``momentum_gain`` times the model's ``dL/dt``, low-passed),
-the law is solved for the model "reference COM driven by the CoP minus ``d``": the support
-centre ``P - d`` in (11), ``d`` added back to the law's ZMP, which is saturated into the sole
+25 mm in the first 20 ms after it; 17.7 mm RMS over ``paper_a``, 8.8 mm compensated). With
+the term ``d`` (``momentum_gain`` times the model's ``dL/dt``, low-passed), the law is
+solved for the model "reference COM driven by the CoP minus ``d``": the support centre
+``P - d`` in (11), ``d`` added back to the law's ZMP, which is saturated into the sole
 as the CoP it is, and the reference integrates the ZMP minus ``d``. ``L`` comes from the
 robot's kinematic model (pinocchio, the URDF) at the measured joint state, the trunk taken
 upright and not rotating, yawed as the mid-feet frame.
@@ -98,6 +113,13 @@ class ZmpSteppingParams(FeedbackParams):
         "-",
         "blend/admittance: take the measured COM and CoP relative to the measured stance feet, "
         "placed where the feet were commanded (a foot landing off its target does not drag the reference)",
+    )
+    target_relative: bool = param(
+        True,
+        "-",
+        "with stance_relative: the footstep target (measured world) is moved with the support foot "
+        "from its measured to its placed pose before it is commanded (a slipped support foot does not "
+        "offset the landing)",
     )
 
     def __post_init__(self) -> None:
@@ -193,6 +215,12 @@ class _Measured:
         self.p_world_zmp: tuple[float, float] | None = None
 
 
+def _moved(pose: Pose2, source: Pose2, dest: Pose2) -> Pose2:
+    """``pose`` moved rigidly with a frame from ``source`` to ``dest``."""
+    lx, ly = source.inverse_apply(pose.x, pose.y)
+    return dest.compose(lx, ly, wrap_angle(pose.yaw - source.yaw))
+
+
 @COM_STAGES.register("zmp-stepping")
 class ZmpStepping(ComStage):
     """The paper's continuous controller: closed-form ZMP law (11) and swing law (16)."""
@@ -214,6 +242,7 @@ class ZmpStepping(ComStage):
             LegMomentum(robot, dt, params.momentum_filter_time) if params.momentum_gain > 0.0 else None
         )
         self._stance_feet: tuple[Foot, ...] = (Foot.LEFT, Foot.RIGHT)
+        self._target_relative = self._stance_relative and params.target_relative
         self._reset_state()
 
     def _reset_state(self) -> None:
@@ -224,6 +253,7 @@ class ZmpStepping(ComStage):
         self._placed = PlacedFeet()  # where each foot was last put down
         self._swing_foot = SwingFoot(self._height, self.dt)
         self._target: Pose2 | None = None
+        self._support_map: tuple[Pose2, Pose2] | None = None  # (measured, placed) support foot
         self.steps = 0
         self.postponed = 0
         self.saturated_cycles = 0
@@ -247,7 +277,25 @@ class ZmpStepping(ComStage):
         return self._swing
 
     def capture_point(self) -> tuple[float, float]:
-        return self.reference.capture_point()
+        """The reference's capture point, in the measured world (moved with the support foot)."""
+        xi = self.reference.capture_point()
+        if self._support_map is None:
+            return xi
+        measured, placed = self._support_map
+        lx, ly = placed.inverse_apply(*xi)
+        return measured.compose(lx, ly)[:2]
+
+    def swing_state(self) -> tuple[Pose2, tuple[float, float, float]] | None:
+        if self._swing is None:
+            return None
+        pose, (vx, vy, vyaw) = self._swing_foot.state()
+        if self._support_map is None:
+            return pose, (vx, vy, vyaw)
+        placed, measured = self._support_map[1], self._support_map[0]
+        back = _moved(pose, placed, measured)  # the IK's world back into the measured one
+        dyaw = measured.yaw - placed.yaw
+        c, s = math.cos(dyaw), math.sin(dyaw)
+        return back, (c * vx - s * vy, s * vx + c * vy, vyaw)
 
     @property
     def time_to_touchdown(self) -> float | None:
@@ -348,7 +396,14 @@ class ZmpStepping(ComStage):
             T_world_support = self._placed[support] if relative else obs.foot(support)
             px, py = self.sole_centre(T_world_support)
             px, py = px - dx, py - dy  # the law for the reference (see the momentum offset)
-            sx, sy = self.sole_centre(target)
+            if self._target_relative:
+                # the target is in the measured world; the IK's is where the feet were put down
+                measured = obs.foot(support)
+                self._support_map = (measured, T_world_support)
+                target_ik = _moved(target, measured, T_world_support)
+            else:
+                target_ik = target
+            sx, sy = self.sole_centre(target_ik)
             if self._t_touchdown is None:
                 self._t_touchdown = t + params.step_time
             if swing is None:
@@ -378,7 +433,7 @@ class ZmpStepping(ComStage):
                 zx = zmp_law(xi_x, px, sx, zeta, remaining) + dx
                 zy = zmp_law(xi_y, py, sy, zeta, remaining) + dy
                 zmp = clip_to_sole(T_world_support, sole, zx, zy)
-                pose, z, touchdown = self._swing_motion(target, t, time_left)
+                pose, z, touchdown = self._swing_motion(target_ik, t, time_left)
                 if swing is Foot.LEFT:
                     T_world_left, z_left = pose, z
                 else:
@@ -408,6 +463,7 @@ class ZmpStepping(ComStage):
             self._swing = None
             self._t_touchdown = None
             self._time_left = None
+            self._support_map = None
             self.steps += 1
         return command
 

@@ -48,6 +48,22 @@ point is the COM stage's own (its reference state, :meth:`ComStage.capture_point
 keeps one, else the measured one: on ``pybullet`` the measured capture point's noise made
 the box correct the target almost every cycle and the robot fell on paper_a at 7.3 s; with
 the reference it walks paper_a and paper_b.
+
+The swing foot bounds the set too: it moves along the cubic of (16) from its commanded state
+``(x, v)`` (the COM stage's :meth:`~controllers.base.ComStage.swing_state`), whose
+acceleration is linear in time, ``6 e / T^2 - 4 v / T`` at the start and
+``-6 e / T^2 + 2 v / T`` at touchdown for a landing ``e`` away. Bounding it by ``A``
+(``swing_max_acceleration`` per horizontal world axis, ``swing_max_yaw_acceleration`` in
+yaw) keeps ``e`` in an interval of width ``A T^2 / 3``
+(:func:`~controllers.swing.reach_interval`) that shrinks onto the current landing point as
+``T`` goes to 0. A rail point must lie in both sets; the fallback is clamped into the swing
+reach (the physical limit) and then into the region. Without that bound a goal change late
+in a step throws the swing foot across 11 cm in 0.2 s (16 m/s^2; 160 m/s^2 40 ms before
+touchdown, on lipm): on ``pybullet`` the foot then lands off its target, its support
+foot spins on the floor and the robot falls (``paper_c``, 3.28 s); with ``A = 10 m/s^2`` it
+walks paper_c. The constraint applies once the swing foot has lifted off: before, the ZMP
+may still be anywhere in the double-support polygon, which the single-sole box ignores
+(applied then, it made a foot near its goal step on the spot forever).
 """
 
 from __future__ import annotations
@@ -61,8 +77,54 @@ from controllers.base import FootstepStage
 from controllers.geometry import halfplanes, is_convex_ccw, project
 from controllers.params import ParameterError, param
 from controllers.registry import FOOTSTEP_STAGES
+from controllers.swing import reach_interval
 from controllers.types import Foot, FootstepPlan, Observation, Pose2, mid_pose, wrap_angle
 from robots import RobotDescription
+
+
+@dataclass(frozen=True)
+class SwingReach:
+    """World bounds on the landing pose a swing foot can still reach (time-aware region).
+
+    Attributes:
+        x_lo, x_hi, y_lo, y_hi: bounds on the foot frame's position [m].
+        yaw0: reference yaw [rad]; the landing yaw minus ``yaw0`` (wrapped) lies in
+            ``[d_lo, d_hi]`` [rad].
+    """
+
+    x_lo: float
+    x_hi: float
+    y_lo: float
+    y_hi: float
+    yaw0: float
+    d_lo: float
+    d_hi: float
+
+    def contains(self, pose: Pose2, tol: float = 1e-9) -> bool:
+        """Whether the swing foot can land at ``pose``."""
+        d = wrap_angle(pose.yaw - self.yaw0)
+        return (
+            self.x_lo - tol <= pose.x <= self.x_hi + tol
+            and self.y_lo - tol <= pose.y <= self.y_hi + tol
+            and self.d_lo - tol <= d <= self.d_hi + tol
+        )
+
+    def contains_many(self, x: np.ndarray, y: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+        """:meth:`contains` for arrays of poses."""
+        d = np.mod(yaw - self.yaw0 + math.pi, 2.0 * math.pi) - math.pi
+        tol = 1e-9
+        return (
+            (x >= self.x_lo - tol) & (x <= self.x_hi + tol)
+            & (y >= self.y_lo - tol) & (y <= self.y_hi + tol)
+            & (d >= self.d_lo - tol) & (d <= self.d_hi + tol)
+        )  # fmt: skip
+
+    def clamp(self, pose: Pose2) -> Pose2:
+        """The nearest pose (per coordinate) the swing foot can land at."""
+        d = min(max(wrap_angle(pose.yaw - self.yaw0), self.d_lo), self.d_hi)
+        return Pose2(
+            min(max(pose.x, self.x_lo), self.x_hi), min(max(pose.y, self.y_lo), self.y_hi), self.yaw0 + d
+        )
 
 
 @dataclass(frozen=True)
@@ -99,6 +161,15 @@ class VirtualRailParams:
     )
     reach_margin: float = param(
         0.005, "m", "time-aware region: the ZMP is assumed this far inside the support sole", ge=0.0
+    )
+    swing_max_acceleration: float = param(
+        10.0,
+        "m/s^2",
+        "time-aware region: the swing foot's acceleration bound per horizontal axis",
+        gt=0.0,
+    )
+    swing_max_yaw_acceleration: float = param(
+        1500.0, "deg/s^2", "time-aware region: the swing foot's yaw-acceleration bound", gt=0.0
     )
     freeze_time: float = param(
         0.0,
@@ -183,6 +254,7 @@ class VirtualRail(FootstepStage):
             )
         self._zmp_box = (sole.x_min + m, sole.x_max - m, sole.y_min + m, sole.y_max - m)
         self._zeta = robot.zeta
+        self._max_yaw_acceleration = math.radians(params.swing_max_yaw_acceleration)
         self.constrained = 0  # cycles whose target the time-aware region moved
         self._tol = params.goal_tolerance
         self._tol_yaw = math.radians(params.goal_tolerance_yaw)
@@ -233,12 +305,14 @@ class VirtualRail(FootstepStage):
         support: Pose2,
         swing: Foot,
         box: tuple[float, float, float, float] | None = None,
+        reach: SwingReach | None = None,
     ) -> float | None:
         """Largest s in [0, 1] whose rail point of ``swing`` is allowable, None if none is.
 
         Args:
             box: optional (x_min, x_max, y_min, y_max) bounds on the target's sole centre in
                 the (mirrored) support frame: the time-aware reachable set.
+            reach: optional world bounds on the target the swing foot can still land on.
         """
         side = swing.side
         dyaw = wrap_angle(goal.yaw - body0.yaw)
@@ -273,6 +347,11 @@ class VirtualRail(FootstepStage):
             cx = qx + ccx * np.cos(phi) - ccy * np.sin(phi)
             cy = qy + side * (ccx * np.sin(phi) + ccy * np.cos(phi))
             inside &= (cx >= box[0]) & (cx <= box[1]) & (cy >= box[2]) & (cy <= box[3])
+        if reach is not None:
+            phi_w = body0.yaw + S * dyaw
+            wx = body0.x + S * gx0 - off * np.sin(phi_w)
+            wy = body0.y + S * gy0 + off * np.cos(phi_w)
+            inside &= reach.contains_many(wx, wy, phi_w)
         idx = np.flatnonzero(inside)
         if idx.size == 0:
             return None
@@ -292,6 +371,8 @@ class VirtualRail(FootstepStage):
                 cx = x + ccx * math.cos(p) - ccy * math.sin(p)
                 cy = y + side * (ccx * math.sin(p) + ccy * math.cos(p))
                 ok = box[0] <= cx <= box[1] and box[2] <= cy <= box[3]
+            if ok and reach is not None:
+                ok = reach.contains(self.rail_point(body0, goal, swing, s_mid))
             if ok:
                 s_in = s_mid
             else:
@@ -314,8 +395,10 @@ class VirtualRail(FootstepStage):
         rel = min(max(side * wrap_angle(p.yaw - support.yaw), lo), hi)
         return support.compose(qx, side * qy, side * rel)
 
-    def _nearest_reachable(self, body0: Pose2, goal: Pose2, support: Pose2, swing: Foot, box: tuple) -> Pose2:
-        """The box point nearest the unconstrained target, projected back into the region."""
+    def _nearest_reachable(
+        self, body0: Pose2, goal: Pose2, support: Pose2, swing: Foot, box: tuple, reach: SwingReach | None
+    ) -> Pose2:
+        """The box point nearest the unconstrained target, into the swing reach and the region."""
         s = self.largest_s(body0, goal, support, swing)
         target = (
             self.rail_point(body0, goal, swing, s)
@@ -332,7 +415,15 @@ class VirtualRail(FootstepStage):
         # back from the sole centre to the foot frame, then into the region
         fx, fy = cx - (c * ccx - sn * ccy), cy - (sn * ccx + c * ccy)
         qx, qy = project(self.region.polygon, fx, side * fy)
-        return support.compose(qx, side * qy, rel)
+        target = support.compose(qx, side * qy, rel)
+        if reach is None or reach.contains(target):
+            return target
+        target = reach.clamp(target)
+        x, y = support.inverse_apply(target.x, target.y)
+        qx, qy = project(self.region.polygon, x, side * y)
+        lo, hi = self.region.yaw_range
+        rel = min(max(side * wrap_angle(target.yaw - support.yaw), lo), hi)
+        return support.compose(qx, side * qy, side * rel)
 
     def _update_anchors(self, obs: Observation, swing_latched: Foot | None) -> None:
         for foot in (Foot.LEFT, Foot.RIGHT):
@@ -375,7 +466,7 @@ class VirtualRail(FootstepStage):
             plan = self.decide(goal, left, right, swing_latched)
             self._cache_key, self._cache_plan = key, plan
             self.evaluations += 1
-        if self.params.time_aware and time_to_touchdown is not None and plan.swing is not None:
+        if self.params.time_aware and time_to_touchdown is not None and swing_latched is not None:
             xi = self.com_stage.capture_point() if self.com_stage is not None else None
             if xi is None:  # no COM stage state: the measured capture point
                 zeta = self._zeta
@@ -384,10 +475,15 @@ class VirtualRail(FootstepStage):
                     obs.p_world_com[1] + obs.v_world_com[1] / zeta,
                 )
             stance = (left, right)
-            box = self.reachable_box(stance[plan.swing.other], plan.swing, xi, time_to_touchdown)
-            if not self.centre_in_box(stance[plan.swing.other], plan.T_world_target, plan.swing, box):
+            swing = plan.swing
+            box = self.reachable_box(stance[swing.other], swing, xi, time_to_touchdown)
+            reach = self.swing_reach(swing, stance[swing], time_to_touchdown)
+            if not (
+                self.centre_in_box(stance[swing.other], plan.T_world_target, swing, box)
+                and reach.contains(plan.T_world_target)
+            ):
                 self.constrained += 1
-                plan = self.decide(goal, left, right, plan.swing, capture=(xi, time_to_touchdown))
+                plan = self.decide(goal, left, right, swing, capture=(xi, time_to_touchdown), reach=reach)
         if swing_latched is not None:
             self._frozen = plan
         return plan
@@ -406,6 +502,23 @@ class VirtualRail(FootstepStage):
         if swing.side < 0.0:
             by = (-by[1], -by[0])
         return bx[0], bx[1], by[0], by[1]
+
+    def swing_reach(self, swing: Foot, resting: Pose2, remaining: float) -> SwingReach:
+        """Targets the swing foot can land on in ``remaining`` [s] within its acceleration bounds.
+
+        From the COM stage's commanded swing-foot state when that foot is in the air, else
+        from ``resting`` at rest (a foot still on the ground; optimistic, since its swing
+        starts later than now).
+        """
+        state = None
+        if self.com_stage is not None and self.com_stage.swing_latched is swing:
+            state = self.com_stage.swing_state()
+        pose, (vx, vy, vyaw) = state if state is not None else (resting, (0.0, 0.0, 0.0))
+        a, a_yaw = self.params.swing_max_acceleration, self._max_yaw_acceleration
+        x_lo, x_hi = reach_interval(pose.x, vx, remaining, a)
+        y_lo, y_hi = reach_interval(pose.y, vy, remaining, a)
+        d_lo, d_hi = reach_interval(0.0, vyaw, remaining, a_yaw)
+        return SwingReach(x_lo, x_hi, y_lo, y_hi, pose.yaw, d_lo, d_hi)
 
     def centre_in_box(self, support: Pose2, target: Pose2, swing: Foot, box: tuple) -> bool:
         """Whether ``target``'s sole centre lies in ``box`` (mirrored support frame)."""
@@ -434,12 +547,14 @@ class VirtualRail(FootstepStage):
         right: Pose2,
         swing_latched: Foot | None = None,
         capture: tuple[tuple[float, float], float] | None = None,
+        reach: SwingReach | None = None,
     ) -> FootstepPlan:
         """The footstep decision from the stance (``left``, ``right``) towards ``goal``.
 
         Args:
             capture: (capture point [m], time to touchdown [s]) to restrict the targets to
                 those reachable by touchdown (time-aware region); None: no restriction.
+            reach: the swing foot's reach by touchdown (time-aware region, latched foot).
         """
         stance = (left, right)
         body0 = mid_pose(left, right)
@@ -457,7 +572,7 @@ class VirtualRail(FootstepStage):
             box = None
             if capture is not None:
                 box = boxes[foot] = self.reachable_box(support, foot, capture[0], capture[1])
-            s = self.largest_s(body0, goal, support, foot, box)
+            s = self.largest_s(body0, goal, support, foot, box, reach if foot is swing_latched else None)
             if s is None:
                 continue
             target = self.rail_point(body0, goal, foot, s)
@@ -468,7 +583,7 @@ class VirtualRail(FootstepStage):
         if not options and capture is not None and swing_latched is not None:
             foot = swing_latched
             return FootstepPlan(
-                foot, self._nearest_reachable(body0, goal, stance[foot.other], foot, boxes[foot]), 0.0
+                foot, self._nearest_reachable(body0, goal, stance[foot.other], foot, boxes[foot], reach), 0.0
             )
         if not options:
             if swing_latched is not None:

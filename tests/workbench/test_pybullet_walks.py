@@ -58,3 +58,20 @@ def test_momentum_compensation_brings_the_cop_onto_the_desired_zmp():
         rms[gain] = summary["zmp_tracking_rms_m"]
     assert rms[1.0] < 0.75 * rms[0.0], rms
     assert rms[1.0] < 0.012, rms
+
+
+@pytest.mark.parametrize("kind", ["rail-zmp", "rail-zmp-adaptive"])
+def test_papers_experiment_c_is_walked(kind):
+    """The late goal change of paper_c (it fell at 3.3 s with both rail stacks) is walked.
+
+    rail-zmp needs the target moved with a slipped support foot (``target_relative``);
+    rail-zmp-adaptive also the swing foot's reach in its time-aware region.
+    """
+    from workbench.paths import resolve_config
+
+    config = load_config(
+        resolve_config("paper_c"), ["plant.kind=pybullet", f"locomotion.kind={kind}", "scenario.duration=7.0"]
+    )
+    summary = summarize(simulate(config), config)
+    assert not summary["fell"], summary["fall_reason"]
+    assert summary["goal_reached"], (summary["goal_error_m"], summary["goal_error_deg"])

@@ -66,6 +66,17 @@ def latest_per_run(rows: list[dict[str, Any]]) -> tuple[list[dict[str, Any]], in
     return list(latest.values()), len(rows) - len(latest)
 
 
+def label_iks(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Rows of a suite run with several IK stages, their stack labelled ``stack + ik``.
+
+    The report's tables compare rows by stack and plant; a suite sweeping ``ik.kind`` (e.g.
+    ``ik-timing``) then compares the IK stages behind one stack. Rows of one IK are unchanged.
+    """
+    if len({r.get("ik") for r in rows}) <= 1:
+        return rows
+    return [{**r, "stack": f"{r['stack']} + {r.get('ik')}"} for r in rows]
+
+
 def load_results(folder: Path) -> ResultsData:
     """Read ``folder`` (a results folder written by ``workbench bench``).
 
@@ -81,7 +92,7 @@ def load_results(folder: Path) -> ResultsData:
     for name in names:
         record = read_json(folder / "suites" / f"{name}.json") or {}
         suite_rows, superseded = latest_per_run([r for r in rows if r["suite"] == name])
-        suites.append(SuiteData(name, record, tuple(suite_rows), superseded))
+        suites.append(SuiteData(name, record, tuple(label_iks(suite_rows)), superseded))
     sessions = []
     path = folder / "sessions.jsonl"
     if path.exists():

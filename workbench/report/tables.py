@@ -230,6 +230,9 @@ def timing_ratio_table(suite: SuiteData, baseline: str = BASELINE_STACK) -> Tabl
     columns = (("locomotion", 0), ("locomotion", 1), ("ik", 0), ("plant", 0), ("cycle", 0), ("cycle", 1))
     rows = []
     note = ""
+    stacks = [s for s, _ in suite.pairs()]
+    if baseline not in stacks:  # stacks labelled with their IK (several IKs in one suite)
+        baseline = next((s for s in stacks if s.startswith(f"{baseline} + ")), baseline)
     for stack, plant in suite.pairs():
         group = [r for r in suite.rows if (r["stack"], r["plant"]) == (stack, plant)]
         base = [r for r in suite.rows if (r["stack"], r["plant"]) == (baseline, plant)]

@@ -152,3 +152,48 @@ def test_feet_on_the_ground_are_commanded_where_they_were_put_down(mighty):
     moved = replace(obs, T_world_right=Pose2(0.052, -w, 0.01))
     command = stage.step(moved, FootstepPlan(Foot.LEFT, Pose2(0.1, w, 0.0), 1.0))
     assert command.T_world_right == pytest.approx(target, abs=1e-12)
+
+
+def _landing_with_slipped_support(mighty, target_relative: bool):
+    """Swing the left foot to a target while the measured right (support) foot has slipped
+    1 cm forward, 5 mm left and 3 deg from where it was put down; returns
+    (commanded landing pose, support pose measured, support pose placed, target, swing state)."""
+    from dataclasses import replace
+
+    dt, w = 0.001, mighty.rail_half_width
+    plant = LipmPlant(LipmParams(), mighty, dt)
+    obs = plant.reset(Pose2(0.0, w, 0.0), Pose2(0.0, -w, 0.0))
+    com = ZmpStepping(ZmpSteppingParams(feedback="blend", target_relative=target_relative), mighty, dt)
+    com.reset(obs)
+    placed = obs.T_world_right
+    slipped = placed.compose(0.01, 0.005, math.radians(3.0))
+    target = Pose2(0.08, w, 0.1)
+    plan = FootstepPlan(Foot.LEFT, target, 1.0)
+    state = None
+    for _ in range(3000):
+        command = com.step(replace(obs, T_world_right=slipped), plan)
+        if command.touchdown:
+            return command.T_world_left, slipped, placed, target, state
+        state = com.swing_state()
+        obs = plant.step(command, None)
+    raise AssertionError("no touchdown")
+
+
+def test_target_moves_with_the_slipped_support_foot(mighty):
+    """The target is commanded where it lies relative to the support foot as measured."""
+    landing, measured, placed, target, state = _landing_with_slipped_support(mighty, True)
+    lx, ly = measured.inverse_apply(target.x, target.y)
+    expected = placed.compose(lx, ly, target.yaw - measured.yaw)
+    assert landing.x == pytest.approx(expected.x, abs=1e-9)
+    assert landing.y == pytest.approx(expected.y, abs=1e-9)
+    assert landing.yaw == pytest.approx(expected.yaw, abs=1e-9)
+    # seen from the footstep stage (measured world), the swing foot heads for the target
+    pose, _ = state
+    assert math.hypot(pose.x - target.x, pose.y - target.y) < 1e-4
+
+
+def test_target_as_given_without_target_relative(mighty):
+    """target_relative = false commands the target's world coordinates as they are."""
+    landing, _, _, target, _ = _landing_with_slipped_support(mighty, False)
+    assert landing.x == pytest.approx(target.x, abs=1e-9)
+    assert landing.y == pytest.approx(target.y, abs=1e-9)

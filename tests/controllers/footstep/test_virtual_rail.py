@@ -278,3 +278,40 @@ def test_freeze_time_holds_the_target_before_touchdown(mighty):
     moved = VirtualRail(VirtualRailParams(), mighty, 0.001)
     moved.reset(obs)
     assert moved.plan(obs, Pose2(0.0, 0.3, 0.0), Foot.LEFT, 0.05).T_world_target != early.T_world_target
+
+
+def _peak_swing_acceleration(kind: str, t_change: float) -> float:
+    """Largest commanded swing-foot acceleration [m/s^2] on lipm, goal turned at ``t_change``."""
+    from controllers.stacks import build_locomotion
+    from robots import get_robot
+    from workbench.plants.lipm import LipmParams, LipmPlant
+
+    robot, dt = get_robot("mighty"), 0.001
+    w = robot.rail_half_width
+    plant = LipmPlant(LipmParams(), robot, dt)
+    obs = plant.reset(Pose2(0.0, w, 0.0), Pose2(0.0, -w, 0.0))
+    loco = build_locomotion(kind, {}, robot, dt)
+    loco.reset(obs)
+    first, second = Pose2(0.25, 0.0, 0.0), Pose2(0.25, -0.25, -math.pi / 2)
+    history: list[tuple[float, float]] = []
+    peak = 0.0
+    for k in range(4000):
+        command = loco.step(obs, first if k * dt < t_change else second)
+        lifted = command.swing is not None and max(command.z_left, command.z_right) > 0.0
+        if lifted:
+            history.append(command.foot(command.swing)[:2])
+            if len(history) >= 3:
+                (x0, y0), (x1, y1), (x2, y2) = history[-3:]
+                peak = max(peak, abs(x2 - 2 * x1 + x0) / dt**2, abs(y2 - 2 * y1 + y0) / dt**2)
+        else:
+            history.clear()
+        obs = plant.step(command, None)
+    return peak
+
+
+def test_time_aware_region_keeps_the_swing_foot_within_its_acceleration_bound():
+    """A goal change 0.12 s before touchdown: the adaptive stack's swing foot stays within
+    ``swing_max_acceleration``; the paper's stack moves the target at any cost."""
+    bound = VirtualRailParams().swing_max_acceleration
+    assert _peak_swing_acceleration("rail-zmp-adaptive", 2.28) <= bound * 1.05
+    assert _peak_swing_acceleration("rail-zmp", 2.28) > 2.0 * bound

@@ -44,7 +44,7 @@ def test_reset_stands_on_the_feet_with_bent_knees(ik, mighty):
 
 
 def test_follows_com_and_swing_foot_within_1_mm(ik, mighty):
-    """A COM moved 2 cm over the left foot and the right foot lifted 2 cm and moved are followed within 1 mm."""
+    """A COM moved 2 cm over the left foot, the right foot lifted 2 cm and moved: followed within 1 mm."""
     left, right0 = Pose2(0.0, 0.06, 0.0), Pose2(0.0, -0.06, 0.0)
     obs = _obs(left, right0)
     errors = []

@@ -94,3 +94,21 @@ def test_report_of_a_folder_without_results_is_an_error(tmp_path, capsys):
     with pytest.raises(ConfigError, match="no results.csv"):
         build_report(tmp_path)
     assert main(["report", str(tmp_path)]) == 2
+
+
+def test_suite_sweeping_the_ik_compares_the_ik_stages():
+    """Rows of two IKs get stack labels `stack + ik`; the ratios are taken to placo's."""
+    from workbench.report.data import SuiteData, label_iks
+    from workbench.report.tables import timing_ratio_table
+
+    def row(ik, ik_us):
+        timing = {stage: {"median": ik_us if stage == "ik" else 10.0, "p99": 20.0, "max": 30.0}
+                  for stage in ("locomotion", "ik", "plant", "cycle")}  # fmt: skip
+        return {"stack": "rail-zmp", "plant": "pybullet", "ik": ik, "timing_us": timing}
+
+    rows = label_iks([row("placo", 20.0), row("lm", 120.0)])
+    assert [r["stack"] for r in rows] == ["rail-zmp + placo", "rail-zmp + lm"]
+    assert label_iks([row("placo", 20.0)])[0]["stack"] == "rail-zmp"
+    table = timing_ratio_table(SuiteData("ik-timing", {}, tuple(rows)))
+    ik_median = table.headers.index("ik median")
+    assert [r[ik_median] for r in table.rows] == ["1.00", "6.00"]
