@@ -48,7 +48,8 @@ def main() -> None:
                 (result.timings_ns["footstep"] + result.timings_ns["com"]) / 1e3
             )
         print(
-            f"  {name}: {result.sim_time_s:.1f} s simulated in {result.wall_time_s:.3f} s, {rtf:.1f}x real time"
+            f"  {name}: {result.sim_time_s:.1f} s simulated in {result.wall_time_s:.3f} s, "
+            f"{rtf:.1f}x real time"
         )
         tr = result.trace
         for row in tr[::50]:

@@ -80,7 +80,8 @@ def main() -> None:
     base = next((r[1] for r in rows if r[0] == "rail-zmp"), None)
     print(f"locomotion compute per cycle on {args.plant}, all cycles of {', '.join(SCENARIOS)} [us]")
     print(
-        f"{'stack':24s} {'median':>9s} {'p99':>9s} {'max':>10s}   {'x median':>9s} {'x p99':>8s}   QP solve median/p99   outcome"
+        f"{'stack':24s} {'median':>9s} {'p99':>9s} {'max':>10s}   {'x median':>9s} {'x p99':>8s}"
+        "   QP solve median/p99   outcome"
     )
     for label, (med, p99, mx), qp_us, outcome in rows:
         ratio = f"{med / base[0]:9.1f} {p99 / base[1]:8.1f}" if base else f"{'-':>9s} {'-':>8s}"

@@ -20,8 +20,9 @@ The foot frames ``left_foot`` and ``right_foot`` sit on the sole plane, below th
 axes, which is the planar foot frame of :mod:`controllers.types`; ``trunk`` is the base link.
 Inertias are those of solid boxes and cylinders (the thigh and shin cylinders spanning
 joint to joint; their visual and collision shapes stop short of the joints), the same
-shapes serving as visual and collision geometry (the sole box is the only shape meant to touch the ground). Frame links carry a tiny
-inertial so that no simulator gives them a default mass.
+shapes serving as visual and collision geometry (the sole box is the only shape meant to
+touch the ground). Frame links carry a tiny inertial so that no simulator gives them a
+default mass.
 
 This is a model *after* the paper's robot (figures of the public ``mi-lib/roki`` model,
 see the paper digest), not the robot itself.

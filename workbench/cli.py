@@ -22,7 +22,8 @@ def _print_summary(summary: dict, out: Path) -> None:
     t = summary["timing_us"]
     loco = t.get("footstep+com", t["locomotion"])
     print(
-        f"{summary['scenario']}: {summary['locomotion']} + {summary['ik']} on {summary['plant']} ({summary['robot']})"
+        f"{summary['scenario']}: {summary['locomotion']} + {summary['ik']} "
+        f"on {summary['plant']} ({summary['robot']})"
     )
     print(f"  outcome      {status}; {summary['steps']} steps")
     print(
@@ -112,12 +113,14 @@ def _print_tallies(rows: list[dict]) -> None:
     from workbench.suites.tally import tally
 
     print(
-        f"  {'stack':18s} {'plant':10s} {'runs':>5s} {'success':>8s} {'fell':>5s} {'failed':>6s} {'wall/run':>9s}"
+        f"  {'stack':18s} {'plant':10s} {'runs':>5s} {'success':>8s} {'fell':>5s} {'failed':>6s} "
+        f"{'wall/run':>9s}"
     )
     for t in tally(rows):
         wall = f"{t.median_wall_s:.2f} s" if t.median_wall_s is not None else "-"
         print(
-            f"  {t.stack:18s} {t.plant:10s} {t.runs:5d} {100 * t.success_rate:7.1f}% {t.fell:5d} {t.failed:6d} {wall:>9s}"
+            f"  {t.stack:18s} {t.plant:10s} {t.runs:5d} {100 * t.success_rate:7.1f}% {t.fell:5d} "
+            f"{t.failed:6d} {wall:>9s}"
         )
 
 
@@ -139,11 +142,13 @@ def cmd_bench(args: argparse.Namespace) -> int:
     in_process = suite.executor == "in-process"
     if in_process and (args.workers or args.scheduler):
         print(
-            f'note: suite {suite.name} runs in-process (executor = "in-process"); --workers/--scheduler ignored'
+            f'note: suite {suite.name} runs in-process (executor = "in-process"); '
+            "--workers/--scheduler ignored"
         )
     if args.dry_run:
         print(
-            f"{suite.name}: {len(expansion.runs)} runs ({expansion.duplicates} duplicates after --set removed)"
+            f"{suite.name}: {len(expansion.runs)} runs "
+            f"({expansion.duplicates} duplicates after --set removed)"
         )
         for spec in expansion.runs[:10]:
             params = ", ".join(f"{k}={v}" for k, v in spec.params)
@@ -180,7 +185,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     backend.close()
     p = result.progress
     print(
-        f"{suite.name}: {p.done} runs in {p.elapsed:.1f} s ({p.failed} failed), {p.skipped} skipped (already done);"
+        f"{suite.name}: {p.done} runs in {p.elapsed:.1f} s ({p.failed} failed), "
+        f"{p.skipped} skipped (already done);"
         f" results in {out / 'results.csv'}"
     )
     ids = {spec.run_id for spec in expansion.runs}

@@ -33,7 +33,6 @@ TRACE_COLUMNS = (
 ``phase`` 0 double, 1 left support, 2 right support; ``swing`` -1 none, 0 left, 1 right."""
 
 
-
 @dataclass
 class RunResult:
     """Everything a run produced."""
@@ -205,4 +204,3 @@ def _at_goal(obs: Any, goal: Pose2) -> bool:
         math.hypot(body.x - goal.x, body.y - goal.y) <= REACH_TOLERANCE_M
         and abs(math.degrees(wrap_angle(body.yaw - goal.yaw))) <= REACH_TOLERANCE_DEG
     )
-

@@ -255,8 +255,9 @@ class PybulletPlant(Plant):
         else:
             velocities = [0.0] * n
         pb.setJointMotorControlArray(
-            self.body, self._joints, pb.POSITION_CONTROL, targetPositions=targets, targetVelocities=velocities,
-            forces=self._efforts, positionGains=self._kp, velocityGains=self._kd, physicsClientId=cid,
+            self.body, self._joints, pb.POSITION_CONTROL,
+            targetPositions=targets, targetVelocities=velocities, forces=self._efforts,
+            positionGains=self._kp, velocityGains=self._kd, physicsClientId=cid,
         )  # fmt: skip
         if self._push_force is not None:
             if self.t < self._push_end - 1e-12:
