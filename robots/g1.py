@@ -52,9 +52,13 @@ instead of the pybullet plant's ``blend``: on PyBullet, with ``blend``, the meas
 not in the point-mass model) and G1 fell sideways after the first step; with
 ``admittance`` it walks paper_a and paper_b. The leg angular-momentum compensation that
 the pybullet plant suggests (``momentum_gain = 1``, tuned on mighty) is turned off: with it
-G1 fell at 1.7 s on paper_a, without it it walks (measured on PyBullet). Herdt's MPC timings are left as they are: on
-``lipm`` it walks paper_a on G1 with its 0.7 s + 0.1 s steps, and fell (2.4 s) with them
-scaled to 1.04 s + 0.15 s (its 1.6 s horizon then previews barely one step).
+G1 fell at 1.7 s on paper_a, without it it walks (measured on PyBullet). Herdt's MPC
+timings are left as they are: on ``lipm`` it walks paper_a on G1 with its 0.7 s + 0.1 s
+steps, and fell (2.4 s) with them scaled to 1.04 s + 0.15 s (its 1.6 s horizon then
+previews barely one step). On PyBullet ``herdt-mpc`` walks paper_a/b/c on G1 with those
+timings, ``admittance`` and the plant's ZMP-centring weight for it (``weight_zmp`` 10; with
+Herdt's 1e-6 it fell at 4.5 s on paper_a). The feedback matters there: with ``blend`` or
+``reference`` instead of ``admittance`` it fell on paper_a at 2.4 s and 2.3 s.
 """
 
 from __future__ import annotations

@@ -6,7 +6,8 @@ keys are its parameters (see ``workbench list --params``). A plant may suggest l
 settings it needs (``Plant.locomotion_defaults``, e.g. the COM feedback scheme on
 ``pybullet``), and so may a robot (``RobotDescription.locomotion_defaults``, e.g. a step
 time scaled to its size; the robot's win over the plant's); they apply when the
-configuration leaves them unset, and are recorded. Everything wrong is reported as
+configuration leaves them unset, and are recorded. A suggestion ``KIND.KEY`` applies only
+to ``locomotion.kind = KIND`` (:func:`resolve_suggestions`). Everything wrong is reported as
 one :class:`ConfigError` line naming the item and the valid choices.
 """
 
@@ -184,7 +185,10 @@ def build_config(data: Mapping[str, Any], source: str = "") -> RunConfig:
             name for cls in locomotion_params(loco_kind, loco_settings).values() for name in param_fields(cls)
         }
         # the robot's suggestions override the plant's; the configuration overrides both
-        suggestions = {**plant_cls.locomotion_defaults, **dict(robot.locomotion_defaults)}
+        suggestions = {
+            **resolve_suggestions(loco_kind, plant_cls.locomotion_defaults),
+            **resolve_suggestions(loco_kind, dict(robot.locomotion_defaults)),
+        }
         for key, value in suggestions.items():
             if key in declared and key not in loco_settings:
                 loco_settings[key] = value  # a suggestion, recorded with the run
@@ -211,6 +215,21 @@ def build_config(data: Mapping[str, Any], source: str = "") -> RunConfig:
     )
 
 
+def resolve_suggestions(kind: str, suggestions: Mapping[str, Any]) -> dict[str, Any]:
+    """The suggested locomotion settings that apply to ``locomotion.kind = kind``.
+
+    A key ``KEY`` applies to every stage that declares it; a key ``KIND.KEY`` only when the
+    locomotion kind is ``KIND`` (e.g. ``herdt-mpc.weight_zmp``, whose meaning differs from
+    the ``preview`` stage's ``weight_zmp``), and then it wins over a plain ``KEY``.
+    """
+    plain = {key: value for key, value in suggestions.items() if "." not in key}
+    for key, value in suggestions.items():
+        qualifier, _, name = key.rpartition(".")
+        if qualifier == kind:
+            plain[name] = value
+    return plain
+
+
 def load_config(path: str | Path | None, overrides: Sequence[str] = ()) -> RunConfig:
     """Read a TOML file (or start empty), apply ``--set`` overrides, validate."""
     data: dict[str, Any] = read_toml(Path(path)) if path is not None else {}
@@ -218,4 +237,3 @@ def load_config(path: str | Path | None, overrides: Sequence[str] = ()) -> RunCo
     for assignment in overrides:
         apply_override(data, assignment)
     return build_config(data, source=str(path) if path is not None else "")
-

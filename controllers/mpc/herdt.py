@@ -22,6 +22,22 @@ Constraints, all linear because every yaw is fixed before the QP:
   sole of the foot that is about to support (the landed footstep), a conservative linear
   approximation (a subset of the hull). With the defaults (0.1 s double support, 0.1 s
   samples) a double support holds no sample inside it, only its two ends.
+- Optional (``double_support = "transfer"``, a deviation, off by default): a sample inside a
+  previewed double support, a share ``s = tau / T_ds`` of the way through it, is held by
+  the sole *interpolated* between the sole the ZMP leaves (share ``1 - s``) and the one it
+  moves to (share ``s``): the points ``(1 - s)(p_a + R_a u) + s (p_b + R_b u)`` for ``u`` in
+  the shrunk sole, i.e. ``N M^-1 (z - (1 - s) p_a - s p_b) <= b`` with
+  ``M = (1 - s) R_a + s R_b``: linear in both footstep positions and a subset of their hull.
+  The ZMP reference there, and in the current double support (where the hull is kept), is
+  the interpolated sole centre, from the sole about to lift off (from the middle of both
+  soles after standing) to the support sole, so that a double support longer than a
+  sample is a gradual transfer instead of a jump to the landed sole at its first sample.
+  Measured: on ``pybullet`` with G1 and Herdt's ZMP weight, a 0.2 s double support walked
+  paper_a and paper_b with it (``weight_zmp`` 0.1), while the ``landing`` support fell on
+  paper_b at 10.3 s; with the ZMP weight the plant suggests (below) the 0.1 s original walks
+  both with a lower ZMP error (44 against 64 mm RMS on paper_a), and on mighty a 0.2 s
+  double support fell with either support, at any ZMP weight tried (2.4-5.1 s on paper_a;
+  3.5 s with ``transfer`` at the suggested weight), hence off.
 - Footstep ``i`` relative to footstep ``i-1`` (the first relative to the stance foot) inside
   the allowable stepping region, a convex polygon given for the left foot in the right
   foot's frame and mirrored for the right foot (the robot's by default), rotated by the
@@ -151,6 +167,23 @@ alone a 0.01 m/s lateral push 150 ms into the first double support was answered 
 later, when one jerk per axis remained before lift-off, too little to bring the capture
 point back: the robot fell; answered at once it absorbs 0.1 m/s.
 
+ZMP centring on a servoed robot (``weight_zmp``; ``pybullet`` suggests 10 to this stage,
+a suggestion qualified ``herdt-mpc.weight_zmp`` because ``preview``'s ``weight_zmp`` is
+another weight). With Herdt's ``beta = 1e-6`` against ``alpha = 1`` the velocity term
+decides alone: the ZMP sits at the sole margins through every single support and moves
+10-15 cm (mighty; 25 cm on G1) within each 0.1 s double support, the measured CoP, which
+runs about 8 mm outside the commanded ZMP in single support (the swing leg's momentum),
+reaches the sole edge, the stance foot rolls and the robot falls (mighty: paper_a at 6.0 s,
+trunk tilted; G1: 4.5 s). Measured on paper_a: 0.01, 0.1 and 1 still fell on mighty
+(4.3, 8.5, 8.6 s); 3, 10, 30 and 100 walked it (ZMP error 19, 12, 12, 11 mm RMS), and 3
+to 30 walked paper_b on both robots; 10 walks paper_a/b/c on mighty (12, 10, 14 mm) and
+G1 (44, 70, 70 mm), and on ``lipm`` still reaches the three goals. The ZMP then stays
+near the sole centres and the footsteps are placed under the COM's path, at the price of
+a looser velocity tracking (the goals are still reached). None of the other settings
+tried on mighty (``liftoff_margin`` 0.01-0.02, 0.15-0.3 s double supports, the other
+feedback schemes and blend gains, the capture terminal constraint, slower speed limits,
+stiffer servos) made it walk paper_a with Herdt's weight.
+
 Known limitations: the cost (velocity tracking dominant, little sway) puts the capture
 point at lift-off within a few millimetres of the viable set's edge on this robot
 (``zeta T_ss`` = 4.3 against HRP-2's 2.5): a 0.01 m/s lateral push towards the swing side
@@ -163,7 +196,8 @@ Scaling from HRP-2 (digest: Herdt et al. 2010, jrl-walkgen) to the bundled robot
   kept: sampling 0.1 s, N = 16 (1.6 s, two steps), 0.7 s single + 0.1 s double support.
 - Weights: with times kept and lengths scaled by one factor (COM height 0.26 / 0.814), all
   three terms (velocity, ZMP, jerk) are quadratic in lengths, so their balance is unchanged:
-  alpha = 1, beta = 1e-6, gamma = 1e-5 as for HRP-2.
+  alpha = 1, beta = 1e-6, gamma = 1e-5 as for HRP-2 (the stage's defaults; ``pybullet``
+  suggests beta = 10, see "ZMP centring on a servoed robot").
 - Stepping polygon: HRP-2's (-0.28, -0.2) ... (0.28, -0.2) m scaled by 0.26/0.814 = 0.32
   would put the ankles 0.064 m apart laterally, less than mighty's 0.072 m sole width (its
   feet are relatively wider), so the robot's own allowable region is used instead (0.10 to
@@ -252,7 +286,18 @@ class HerdtMpcParams(FeedbackParams):
         "module docstring); 'none': the original",
         choices=("capture", "none"),
     )
-    weight_zmp: float = param(1e-6, "-", "beta: ZMP centring weight (Herdt: 1e-6)", gt=0.0)
+    weight_zmp: float = param(
+        1e-6, "-", "beta: ZMP centring weight (Herdt: 1e-6; pybullet suggests 10, module docstring)", gt=0.0
+    )
+    double_support: str = param(
+        "landing",
+        "-",
+        "ZMP support and reference inside a double support: 'landing', the landed sole in a "
+        "previewed one and the support sole's centre (the original); 'transfer', a sole and "
+        "centre moving linearly from the sole left to the sole landed on (a deviation, module "
+        "docstring)",
+        choices=("landing", "transfer"),
+    )
     weight_jerk: float = param(1e-5, "-", "gamma: jerk weight (Herdt: 1e-5)", gt=0.0)
     zmp_margin: float = param(0.005, "m", "the ZMP is kept this far inside the soles", ge=0.0)
     liftoff_margin: float = param(
@@ -338,11 +383,21 @@ class FootRef:
 
 @dataclass(frozen=True)
 class SampleSupport:
-    """What holds the ZMP at one sample: one sole, or the hull of two known soles."""
+    """What holds the ZMP at one sample: one sole, the hull of two known soles, or a transfer.
+
+    A *transfer* sample (``previous`` set, ``double_support = "transfer"``) lies inside a
+    previewed double support: the ZMP is held by the sole interpolated between ``previous``
+    (share ``1 - share``) and ``foot`` (share ``share``), the set of the points
+    ``(1 - s) (p_prev + R_prev u) + s (p_foot + R_foot u)`` for ``u`` in the shrunk sole, a
+    subset of the hull of both soles that is linear in both positions; its centre is the ZMP
+    reference (module docstring).
+    """
 
     foot: FootRef  # the sole (or, with a hull, the sole whose centre the ZMP is drawn to)
     hull: tuple[tuple[float, float], ...] | None = None  # world polygon, CCW, when both known
     centre: tuple[float, float] | None = None  # ZMP reference override (standing: mid-soles)
+    previous: FootRef | None = None  # a transfer: the sole the ZMP leaves
+    share: float = 1.0  # [-] a transfer: how far it has moved from ``previous`` to ``foot``
 
 
 @dataclass(frozen=True)
@@ -538,7 +593,9 @@ def build_qp(
     pr = prediction(intervals, zeta)
     op = _offset_prediction(intervals, zeta, sampling_period)
     T, t, w = op.T, op.t, op.w
-    used = sorted({s.foot.index for s in supports if s.foot.pose is None})
+    used = sorted(
+        {f.index for s in supports for f in (s.foot, s.previous) if f is not None and f.pose is None}
+    )
     variables = tuple(used)
     m = len(variables)
     col = {index: i for i, index in enumerate(variables)}
@@ -562,18 +619,22 @@ def build_qp(
     # ZMP reference: known part r and selection E of the footstep variables
     yaws = np.array([s.foot.yaw for s in supports])
     cos, sin = np.cos(yaws), np.sin(yaws)
-    r = np.column_stack(
-        (cos * sole_centre[0] - sin * sole_centre[1], sin * sole_centre[0] + cos * sole_centre[1])
-    )
+    r = np.zeros((n, 2))
     E = np.zeros((n, m))
     for j, s in enumerate(supports):
         if s.centre is not None:
             r[j] = s.centre
-        elif s.foot.pose is not None:
-            r[j, 0] += s.foot.pose.x
-            r[j, 1] += s.foot.pose.y
-        else:
-            E[j, col[s.foot.index]] = 1.0
+            continue
+        shares = ((s.foot, 1.0),) if s.previous is None else ((s.previous, 1.0 - s.share), (s.foot, s.share))
+        for foot, share in shares:
+            c, sn = math.cos(foot.yaw), math.sin(foot.yaw)
+            r[j, 0] += share * (c * sole_centre[0] - sn * sole_centre[1])
+            r[j, 1] += share * (sn * sole_centre[0] + c * sole_centre[1])
+            if foot.pose is not None:
+                r[j, 0] += share * foot.pose.x
+                r[j, 1] += share * foot.pose.y
+            else:
+                E[j, col[foot.index]] += share
 
     # cost: identical Hessian blocks for x and y
     Wv = w[:, None]
@@ -602,9 +663,16 @@ def build_qp(
     bounds_list: list[np.ndarray] = []
     sample: list[int] = []
     foot_col: list[int] = []
+    foot_share: list[float] = []
+    # a transfer's second footstep variable (the sole it leaves): column and share per row
+    foot_col2: list[int] = []
+    foot_share2: list[float] = []
     hulls: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     sole_bounds = _sole_rows(0.0, sole, margin if sole_margin is None else sole_margin)[1]
+    transfer_bounds = _sole_rows(0.0, sole, margin)[1]
+    local_normals = _sole_rows(0.0, sole, margin)[0]
     for j, s in enumerate(supports):
+        fc2, w1, w2 = -1, 1.0, 0.0
         if s.hull is not None:
             key = id(s.hull)
             if key not in hulls:
@@ -612,6 +680,24 @@ def build_qp(
                 hulls[key] = (hp[:, :2], hp[:, 2] - margin)
             normals, bounds = hulls[key]
             fc = -1
+        elif s.previous is not None:
+            # z = (1 - s) p_prev + s p_foot + M u, M = (1 - s) R_prev + s R_foot, u in the sole:
+            # local normals N give N M^-1 (z - (1 - s) p_prev - s p_foot) <= b
+            prev, w2, w1 = s.previous, 1.0 - s.share, s.share
+            rotation = np.zeros((2, 2))
+            for foot, share in ((prev, w2), (s.foot, w1)):
+                c, sn = math.cos(foot.yaw), math.sin(foot.yaw)
+                rotation += share * np.array([[c, -sn], [sn, c]])
+            normals = local_normals @ np.linalg.inv(rotation)
+            bounds = transfer_bounds.copy()
+            fc = -1
+            for foot, share in ((prev, w2), (s.foot, w1)):
+                if foot.pose is not None:
+                    bounds = bounds + share * (normals @ np.array([foot.pose.x, foot.pose.y]))
+                elif foot is prev:
+                    fc2 = col[foot.index]
+                else:
+                    fc = col[foot.index]
         else:
             normals = np.array([[cos[j], sin[j]], [-cos[j], -sin[j]], [-sin[j], cos[j]], [sin[j], -cos[j]]])
             bounds = sole_bounds
@@ -624,6 +710,9 @@ def build_qp(
         bounds_list.append(bounds)
         sample += [j] * len(bounds)
         foot_col += [fc] * len(bounds)
+        foot_share += [w1] * len(bounds)
+        foot_col2 += [fc2] * len(bounds)
+        foot_share2 += [w2] * len(bounds)
     # the terminal capture point: rows of the last sample's support on an extra "sample" n
     point_u, point_x, point_y = Zu, zs_x, zs_y
     if terminal_capture:
@@ -635,15 +724,19 @@ def build_qp(
         bounds_list.append(bounds_list[-1])
         sample += [n] * count
         foot_col += foot_col[-count:]
+        foot_share += foot_share[-count:]
+        foot_col2 += foot_col2[-count:]
+        foot_share2 += foot_share2[-count:]
     nrm = np.vstack(normals_list)
     js = np.array(sample)
-    fcs = np.array(foot_col)
     G_zmp = np.zeros((len(js), nv))
     G_zmp[:, ox : ox + n] = nrm[:, :1] * point_u[js]
     G_zmp[:, oy : oy + n] = nrm[:, 1:] * point_u[js]
-    rows_f = np.nonzero(fcs >= 0)[0]
-    G_zmp[rows_f, n + fcs[rows_f]] = -nrm[rows_f, 0]
-    G_zmp[rows_f, 2 * n + m + fcs[rows_f]] = -nrm[rows_f, 1]
+    for cols, shares in ((foot_col, foot_share), (foot_col2, foot_share2)):
+        fcs, ws = np.array(cols), np.array(shares)
+        rows_f = np.nonzero(fcs >= 0)[0]
+        G_zmp[rows_f, n + fcs[rows_f]] -= ws[rows_f] * nrm[rows_f, 0]
+        G_zmp[rows_f, 2 * n + m + fcs[rows_f]] -= ws[rows_f] * nrm[rows_f, 1]
     rows = [G_zmp]
     rhs = [np.concatenate(bounds_list) - nrm[:, 0] * point_x[js] - nrm[:, 1] * point_y[js]]
 
@@ -972,6 +1065,7 @@ class HerdtMpc(LocomotionStage):
         self._mode = STAND
         self._origin = 0  # cycle index where the current step (or standing) began
         self._ds_cycles = self.k_ds
+        self._from_standing = True  # the current double support follows standing
         self._swing = Foot.LEFT
         self._support_pose: Pose2 | None = None
         self._swing_pose0: Pose2 | None = None  # swing foot before lift-off
@@ -1154,6 +1248,7 @@ class HerdtMpc(LocomotionStage):
         self._mode = WALK
         self._origin = k
         self._ds_cycles = self.k_start
+        self._from_standing = True
         self._swing = self._choose_first_swing(obs, goal)
         self._support_pose = self.placed[self._swing.other]
         self._swing_pose0 = self.placed[self._swing]
@@ -1166,6 +1261,7 @@ class HerdtMpc(LocomotionStage):
         """Set up the step that starts at cycle ``k`` after a touchdown."""
         self._origin = k
         self._ds_cycles = self.k_ds
+        self._from_standing = False
         self._swing = self._swing.other
         self._support_pose = self.placed[self._swing.other]
         self._swing_pose0 = self.placed[self._swing]
@@ -1243,6 +1339,7 @@ class HerdtMpc(LocomotionStage):
         refs = [support_ref]
         for step in steps:
             refs.append(FootRef(step.yaw, pose=step.known, index=step.index))
+        transfer = self.params.double_support == "transfer"
         hull_now = None
         for s in grid:
             i = bisect.bisect_right(starts, s) - 1
@@ -1253,10 +1350,25 @@ class HerdtMpc(LocomotionStage):
             elif tau < ds_list[i] and i == 0:
                 if hull_now is None:
                     hull_now = support_polygon(self._support_pose, self.placed[self._swing], self.sole)
-                supports.append(SampleSupport(refs[0], hull=hull_now))
+                centre = self._transfer_centre(tau / ds_list[0]) if transfer else None
+                supports.append(SampleSupport(refs[0], hull=hull_now, centre=centre))
+            elif transfer and tau < ds_list[i]:
+                supports.append(SampleSupport(refs[i], previous=refs[i - 1], share=tau / ds_list[i]))
             else:
                 supports.append(SampleSupport(refs[i]))
         return supports
+
+    def _transfer_centre(self, share: float) -> tuple[float, float]:
+        """ZMP reference in the current double support, ``share`` [-] of the way to the support sole.
+
+        It leaves the centre of the sole about to lift off, or, in the first double support
+        after standing, the middle of both soles, where the standing ZMP was.
+        """
+        end = self.sole_centre_world(self._support_pose)
+        start = self.sole_centre_world(self.placed[self._swing])
+        if self._from_standing:
+            start = (0.5 * (start[0] + end[0]), 0.5 * (start[1] + end[1]))
+        return start[0] + share * (end[0] - start[0]), start[1] + share * (end[1] - start[1])
 
     def _build(self, obs: Observation, goal: Pose2, k: int) -> tuple[HerdtQp, list[int]]:
         p = self.params

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from workbench.config import SECTIONS, build_config, load_config, parse_value
+from workbench.config import SECTIONS, build_config, load_config, parse_value, resolve_suggestions
 from workbench.errors import ConfigError
 
 SCENARIO = ["scenario.duration=2", "scenario.goals=[{t=0,x=0.1,y=0,yaw=0}]"]
@@ -21,6 +21,21 @@ def test_defaults_are_the_paper_stack():
     assert config.locomotion_kind == "rail-zmp"
     assert config.robot.name == "mighty"
     assert config.dt == 0.001
+
+
+def test_qualified_suggestions_apply_to_their_kind_only():
+    """A suggestion KIND.KEY applies to locomotion.kind KIND, over a plain KEY, and to no other kind."""
+    suggestions = {"weight_zmp": 1.0, "herdt-mpc.weight_zmp": 0.1, "feedback": "blend"}
+    assert resolve_suggestions("herdt-mpc", suggestions) == {"weight_zmp": 0.1, "feedback": "blend"}
+    assert resolve_suggestions("preview", suggestions) == {"weight_zmp": 1.0, "feedback": "blend"}
+
+
+@pytest.mark.parametrize(("kind", "weight"), [("herdt-mpc", 10.0), ("preview", None)])
+def test_pybullet_suggests_the_herdt_zmp_weight_to_herdt_only(kind, weight):
+    """On pybullet herdt-mpc takes the plant's weight_zmp; preview (another weight_zmp) does not."""
+    config = load_config(None, [*SCENARIO, "plant.kind=pybullet", f"locomotion.kind={kind}"])
+    assert config.locomotion.get("weight_zmp") == weight
+    assert config.locomotion["feedback"] == "blend"  # a plain suggestion reaches both
 
 
 def test_set_reads_toml_values_and_bare_words():

@@ -147,7 +147,17 @@ class PybulletPlant(Plant):
     # the support sole (at the edge, the foot rolls as it takes the whole weight). The law
     # compensates the legs' angular-momentum CoP offset -dL/dt/(m g) (``momentum_gain``):
     # on paper_a the ZMP RMS falls from 17.7 to 8.8 mm (paper_b 13.4 to 7.9 mm).
-    locomotion_defaults = {"feedback": "blend", "liftoff_margin": 0.015, "momentum_gain": 1.0}
+    # herdt-mpc centres its ZMP in the soles (``weight_zmp`` 10 against Herdt's 1e-6, the
+    # velocity weight 1): with Herdt's weight its ZMP sits at the sole margins and moves
+    # 10-15 cm within each 0.1 s double support, and mighty fell on paper_a at 6.0 s, G1 at
+    # 4.5 s; with 3 to 100 both walk paper_a/b/c (module docstring of controllers.mpc.herdt).
+    # Qualified by the stage: preview's weight_zmp is another weight.
+    locomotion_defaults = {
+        "feedback": "blend",
+        "liftoff_margin": 0.015,
+        "momentum_gain": 1.0,
+        "herdt-mpc.weight_zmp": 10.0,
+    }
 
     def __init__(self, params: PybulletParams, robot: RobotDescription, dt: float) -> None:
         super().__init__(params, robot, dt)

@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from controllers.footstep.virtual_rail import StepRegion
-from controllers.geometry import contains, in_sole
+from controllers.geometry import contains, in_sole, support_polygon
 from controllers.mpc.herdt import HerdtMpc, HerdtMpcParams
 from controllers.mpc.prediction import prediction
 from controllers.mpc.qp import make_backend
@@ -26,6 +26,8 @@ from workbench.plants.lipm import LipmParams, LipmPlant
 
 DT = 0.001
 TOL = 1e-6  # [m] solver tolerance on the constraints (quadprog, an exact active-set method)
+# a 0.2 s double support with interpolated soles (walks G1 on pybullet with a ZMP weight of 0.1)
+TRANSFER = {"double_support": "transfer", "double_support_time": 0.2, "weight_zmp": 0.1}
 
 
 def walk_until(goal: Pose2, t_stop: float, push: tuple[float, float] = (0.0, 0.0), **settings_):
@@ -50,6 +52,11 @@ def walking_problem(goal: Pose2, t_stop: float, **settings_):
     return stage.problem(obs, goal)
 
 
+def _rotation(yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s], [s, c]])
+
+
 def check_solution(stage: HerdtMpc, qp, x: np.ndarray) -> None:
     """Assert the ZMP and footstep constraints at every sample, recomputed from the solution."""
     sole, margin = stage.sole, stage.params.zmp_margin
@@ -59,6 +66,19 @@ def check_solution(stage: HerdtMpc, qp, x: np.ndarray) -> None:
         zx, zy = zmp[j]
         if support.hull is not None:
             assert contains(support.hull, zx, zy, margin - TOL), (j, zx, zy)
+        elif support.previous is not None:
+            # a transfer: inside the interpolated sole, hence inside the hull of both soles
+            previous, pose = (
+                f.pose if f.pose is not None else poses[f.index] for f in (support.previous, support.foot)
+            )
+            s = support.share
+            rotation = (1.0 - s) * _rotation(previous.yaw) + s * _rotation(pose.yaw)
+            centre = (1.0 - s) * np.array([previous.x, previous.y]) + s * np.array([pose.x, pose.y])
+            u = np.linalg.solve(rotation, np.array([zx, zy]) - centre)
+            assert sole.x_min + margin - TOL <= u[0] <= sole.x_max - margin + TOL, (j, u)
+            assert sole.y_min + margin - TOL <= u[1] <= sole.y_max - margin + TOL, (j, u)
+            hull = support_polygon(previous, pose, sole)
+            assert contains(hull, zx, zy, margin - TOL), (j, zx, zy)
         else:
             foot = support.foot
             pose = foot.pose if foot.pose is not None else poses[foot.index]
@@ -81,12 +101,14 @@ def check_solution(stage: HerdtMpc, qp, x: np.ndarray) -> None:
     t_stop=st.floats(0.35, 2.5),
     push_x=st.floats(-0.2, 0.2),
     push_y=st.floats(-0.2, 0.2),
+    transfer=st.booleans(),
 )
-def test_solution_satisfies_zmp_and_footstep_constraints(gx, gy, gyaw, t_stop, push_x, push_y):
-    """On random states of a walk (random goal, time and push), the QP solution meets its constraints."""
+def test_solution_satisfies_zmp_and_footstep_constraints(gx, gy, gyaw, t_stop, push_x, push_y, transfer):
+    """On random walk states (goal, time, push, double-support mode) the QP solution meets its constraints."""
     # re-planning every 10 ms: with the original 0.1 s such a push before lift-off can topple it
     goal = Pose2(gx, gy, gyaw)
-    stage, obs = walk_until(goal, t_stop, push=(push_x, push_y), replan_period=0.01)
+    extra = TRANSFER if transfer else {}
+    stage, obs = walk_until(goal, t_stop, push=(push_x, push_y), replan_period=0.01, **extra)
     qp = stage.problem(obs, goal)
     outcome = make_backend("quadprog").solve(qp.P, qp.q, qp.G, qp.h)
     assert outcome.found, outcome.status
@@ -257,6 +279,7 @@ def test_first_goal_of_paper_a_on_pybullet_with_the_placo_ik():
     )
     assert config.locomotion["feedback"] == "blend"  # the plant's suggestions, taken by the stage
     assert config.locomotion["liftoff_margin"] == pytest.approx(0.015)
+    assert config.locomotion["weight_zmp"] == pytest.approx(10.0)
     result = simulate(config)
     summary = summarize(result, config)
     assert not summary["fell"], summary["fall_reason"]
@@ -276,3 +299,82 @@ def test_first_goal_of_paper_a_on_pybullet_with_the_placo_ik():
     for foot in ("left", "right"):
         for axis in ("x", "y"):
             assert np.ptp(trace[before_liftoff, COL[f"{foot}_{axis}"]]) < 0.002, (foot, axis)
+
+
+@pytest.mark.parametrize("t_stop", [0.15, 0.85, 1.05, 1.55])
+def test_transfer_supports_meet_their_constraints(t_stop):
+    """With 'transfer' the previewed double supports hold interpolated soles, which the solution meets."""
+    goal = Pose2(0.3, -0.1, math.radians(-20.0))
+    stage, obs = walk_until(goal, t_stop, **TRANSFER)
+    qp = stage.problem(obs, goal)
+    transfers = [s for s in qp.supports if s.previous is not None]
+    assert transfers, [s.foot for s in qp.supports]
+    assert all(0.0 < s.share < 1.0 for s in transfers)
+    outcome = make_backend("quadprog").solve(qp.P, qp.q, qp.G, qp.h)
+    assert outcome.found, outcome.status
+    assert np.all(qp.G @ outcome.x <= qp.h + TOL)
+    check_solution(stage, qp, outcome.x)
+
+
+def test_transfer_moves_the_zmp_reference_between_the_soles():
+    """The 'transfer' ZMP reference runs from the sole lifting off to the support sole; plans follow it."""
+    goal = Pose2(0.3, 0.0, 0.0)
+    # the first step (0.3 s double support after standing) leaves the middle of both soles
+    stage, _ = walk_until(goal, 0.05, **TRANSFER)
+    left, right = (stage.sole_centre_world(p) for p in (stage.placed.left, stage.placed.right))
+    assert stage._transfer_centre(0.0) == pytest.approx(((left[0] + right[0]) / 2, (left[1] + right[1]) / 2))
+    # the second step (from 1.0 s) leaves the sole of the foot about to lift off
+    stage, _ = walk_until(goal, 1.05, **TRANSFER)
+    start = stage.sole_centre_world(stage.placed[stage._swing])
+    end = stage.sole_centre_world(stage._support_pose)
+    for share in (0.0, 0.25, 0.5, 1.0):
+        expected = ((1 - share) * start[0] + share * end[0], (1 - share) * start[1] + share * end[1])
+        assert stage._transfer_centre(share) == pytest.approx(expected, abs=1e-12)
+    # on the lipm plant the planned ZMP at a previewed transfer sample lies between both soles
+    stage, obs = walk_until(goal, 0.85, **TRANSFER)
+    qp = stage.problem(obs, goal)
+    outcome = make_backend("quadprog").solve(qp.P, qp.q, qp.G, qp.h)
+    _, _, poses = qp.unpack(outcome.x)
+    zmp = qp.zmp(outcome.x)
+    for j, support in enumerate(qp.supports):
+        if support.previous is None:
+            continue
+        previous, pose = (
+            f.pose if f.pose is not None else poses[f.index] for f in (support.previous, support.foot)
+        )
+        a = np.array(stage.sole_centre_world(previous))
+        b = np.array(stage.sole_centre_world(pose))
+        along = float(np.dot(zmp[j] - a, b - a) / np.dot(b - a, b - a))
+        assert 0.2 < along < 0.8, (j, along, support.share)
+
+
+@pytest.mark.parametrize(
+    ("robot", "duration", "feedback"),
+    [("mighty", 7.0, "blend"), ("g1", 6.0, "admittance")],
+)
+def test_walks_on_pybullet_with_the_plant_suggestions(robot, duration, feedback):
+    """herdt-mpc on pybullet with the suggested settings: no fall (Herdt's ZMP weight fell at 6.0 / 4.5 s)."""
+    pytest.importorskip("pybullet")
+    pytest.importorskip("placo")
+    from robots import ROBOTS, UNAVAILABLE_ROBOTS
+
+    if robot not in ROBOTS:
+        pytest.skip(UNAVAILABLE_ROBOTS.get(robot, f"robot {robot} unavailable"))
+    from workbench.loop import simulate
+    from workbench.metrics import summarize
+
+    config = load_config(
+        str(resolve_config("paper_a")),
+        [
+            "plant.kind=pybullet",
+            f"robot.kind={robot}",
+            "locomotion.kind=herdt-mpc",
+            f"scenario.duration={duration}",
+        ],
+    )
+    assert config.locomotion["weight_zmp"] == pytest.approx(10.0)  # the plant's, for herdt-mpc only
+    assert config.locomotion["feedback"] == feedback  # G1's suggestion wins over the plant's
+    summary = summarize(simulate(config), config)
+    assert not summary["fell"], (summary["fall_time_s"], summary["fall_reason"])
+    assert summary["stats"]["touchdowns"] >= 6
+    assert summary["stats"]["qp_failures"] == 0
