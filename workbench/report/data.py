@@ -70,9 +70,13 @@ def label_iks(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Rows of a suite run with several IK stages, their stack labelled ``stack + ik``.
 
     The report's tables compare rows by stack and plant; a suite sweeping ``ik.kind`` (e.g.
-    ``ik-timing``) then compares the IK stages behind one stack. Rows of one IK are unchanged.
+    ``ik-timing``) then compares the IK stages behind one stack. Unchanged when every stack
+    and plant has one IK (each plant its own default, e.g. ``placo`` and ``none``).
     """
-    if len({r.get("ik") for r in rows}) <= 1:
+    iks: dict[tuple, set] = {}
+    for r in rows:
+        iks.setdefault((r["stack"], r["plant"]), set()).add(r.get("ik"))
+    if all(len(kinds) <= 1 for kinds in iks.values()):
         return rows
     return [{**r, "stack": f"{r['stack']} + {r.get('ik')}"} for r in rows]
 

@@ -109,6 +109,9 @@ def test_suite_sweeping_the_ik_compares_the_ik_stages():
     rows = label_iks([row("placo", 20.0), row("lm", 120.0)])
     assert [r["stack"] for r in rows] == ["rail-zmp + placo", "rail-zmp + lm"]
     assert label_iks([row("placo", 20.0)])[0]["stack"] == "rail-zmp"
+    # one IK per plant (the plants' defaults): no labels
+    lipm = {**row("none", 0.1), "plant": "lipm"}
+    assert [r["stack"] for r in label_iks([row("placo", 20.0), lipm])] == ["rail-zmp", "rail-zmp"]
     table = timing_ratio_table(SuiteData("ik-timing", {}, tuple(rows)))
     ik_median = table.headers.index("ik median")
     assert [r[ik_median] for r in table.rows] == ["1.00", "6.00"]
