@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 from workbench import __version__
+from workbench.errors import ConfigError
 from workbench.report import figures, tables
 from workbench.report.data import ResultsData, SuiteData, load_results
 from workbench.report.render import Block, Bullets, Figure, Heading, Paragraph, to_html, to_markdown
@@ -112,6 +113,7 @@ def _suite_blocks(data: ResultsData, suite: SuiteData, out: Path) -> list[Block]
             blocks.append(table)
     success_map = hints.get("success_map")
     if isinstance(success_map, dict) and {"x", "y"} <= set(success_map):
+        _check_grid_paths(suite, "success_map", success_map["x"], success_map["y"])
         blocks.append(tables.goal_change_table(suite, success_map["x"], success_map["y"]))
         path = figures.success_map(suite, success_map["x"], success_map["y"], out)
         if path is not None:
@@ -146,6 +148,17 @@ def _timing_blocks(data: ResultsData, suite: SuiteData, out: Path) -> list[Block
     if path is not None:
         blocks.append(Figure(f"{suite.name}: distribution of compute per cycle", path))
     return blocks
+
+
+def _check_grid_paths(suite: SuiteData, hint: str, *paths: str) -> None:
+    """Raise a one-line error if a report hint names a path that is not a grid axis."""
+    axes = sorted({key for r in suite.rows for key in (r.get("params") or {})})
+    for path in paths:
+        if not all(path in (r.get("params") or {}) for r in suite.rows):
+            raise ConfigError(
+                f"suite {suite.name}: [report] {hint} names {path!r}, not a grid path of every run; "
+                f"grid paths: {', '.join(axes) or 'none'}"
+            )
 
 
 def build_blocks(data: ResultsData, out: Path) -> list[Block]:

@@ -115,3 +115,14 @@ def test_suite_sweeping_the_ik_compares_the_ik_stages():
     table = timing_ratio_table(SuiteData("ik-timing", {}, tuple(rows)))
     ik_median = table.headers.index("ik median")
     assert [r[ik_median] for r in table.rows] == ["1.00", "6.00"]
+
+
+def test_report_hint_naming_a_path_that_is_not_a_grid_axis_is_a_clear_error():
+    """A success_map over a key the suite does not sweep: one line naming it and the axes."""
+    from workbench.report.build import _check_grid_paths
+    from workbench.report.data import SuiteData
+
+    suite = SuiteData("s", {}, ({"params": {"ik.kind": "lm"}}, {"params": {"ik.kind": "placo"}}))
+    _check_grid_paths(suite, "success_map", "ik.kind")
+    with pytest.raises(ConfigError, match=r"'scenario', not a grid path.*grid paths: ik.kind"):
+        _check_grid_paths(suite, "success_map", "scenario", "ik.kind")
