@@ -106,7 +106,9 @@ class FootstepStage(Stage):
             obs: current observation.
             goal: goal body configuration.
             swing_latched: the foot in the air, which must stay the swing foot.
-            time_to_touchdown: time left in the current step [s], None when none is due.
+            time_to_touchdown: time left in the current step [s] as the COM stage reported it
+                at the end of the last cycle (this cycle's motion has one cycle less), None
+                when none is due.
         """
 
     def predict(self, T_world_left: Pose2, T_world_right: Pose2) -> FootstepPlan | None:

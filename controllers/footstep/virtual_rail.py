@@ -63,7 +63,11 @@ touchdown, on lipm): on ``pybullet`` the foot then lands off its target, its sup
 foot spins on the floor and the robot falls (``paper_c``, 3.28 s); with ``A = 10 m/s^2`` it
 walks paper_c. The constraint applies once the swing foot has lifted off: before, the ZMP
 may still be anywhere in the double-support polygon, which the single-sole box ignores
-(applied then, it made a foot near its goal step on the spot forever).
+(applied then, it made a foot near its goal step on the spot forever). The stack
+``rail-zmp-adaptive`` also freezes the target 30 ms before touchdown (``freeze_time``): the
+swing reach is then +-1.5 mm and the collapsing capture-point box only chased the reference
+capture point's last millimetres of tracking error (pybullet, paper_a: 182 corrected
+cycles and a ZMP RMS of 19.5 mm; frozen, none and 9.6 mm, as ``rail-zmp``).
 """
 
 from __future__ import annotations
@@ -476,14 +480,16 @@ class VirtualRail(FootstepStage):
                 )
             stance = (left, right)
             swing = plan.swing
-            box = self.reachable_box(stance[swing.other], swing, xi, time_to_touchdown)
-            reach = self.swing_reach(swing, stance[swing], time_to_touchdown)
+            # the COM stage's time is the last cycle's: from now on, one cycle less
+            remaining = max(time_to_touchdown - self.dt, 0.0)
+            box = self.reachable_box(stance[swing.other], swing, xi, remaining)
+            reach = self.swing_reach(swing, stance[swing], remaining)
             if not (
                 self.centre_in_box(stance[swing.other], plan.T_world_target, swing, box)
                 and reach.contains(plan.T_world_target)
             ):
                 self.constrained += 1
-                plan = self.decide(goal, left, right, swing, capture=(xi, time_to_touchdown), reach=reach)
+                plan = self.decide(goal, left, right, swing, capture=(xi, remaining), reach=reach)
         if swing_latched is not None:
             self._frozen = plan
         return plan

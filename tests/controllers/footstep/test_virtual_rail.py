@@ -313,5 +313,5 @@ def test_time_aware_region_keeps_the_swing_foot_within_its_acceleration_bound():
     """A goal change 0.12 s before touchdown: the adaptive stack's swing foot stays within
     ``swing_max_acceleration``; the paper's stack moves the target at any cost."""
     bound = VirtualRailParams().swing_max_acceleration
-    assert _peak_swing_acceleration("rail-zmp-adaptive", 2.28) <= bound * 1.05
+    assert _peak_swing_acceleration("rail-zmp-adaptive", 2.28) <= bound * 1.001
     assert _peak_swing_acceleration("rail-zmp", 2.28) > 2.0 * bound
