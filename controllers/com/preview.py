@@ -73,6 +73,32 @@ has not re-anchored that foot and may name it again, and latched it would never 
 re-anchored (found on pybullet: the same foot was asked to step again and again; counted;
 immediate on ``lipm``).
 
+**Two worlds** (``stance_relative``, ``target_relative``; with ``blend`` or ``admittance``),
+as in :mod:`controllers.com.zmp_stepping`, through the same mapping
+(:class:`controllers.com.frames.TwoWorlds`): the measured COM and CoP are moved with the
+stance feet (the support foot once the swing foot has lifted off) from their measured onto
+their placed poses before the feedback scheme reads them; the ZMP reference, the support
+polygon, the lift-off test and the saturation use the placed soles; the commanded ZMP is
+mapped back into the measured world. The footstep target is commanded (swing foot, and
+the reference built on it and on the predicted steps) at ``T_placed T_measured^-1
+T_target`` of the support foot, held once frozen; a re-plan is still triggered by the
+footstep stage's own target only, so measurement noise of the support foot does not
+re-plan every sample. On ``lipm`` (``measured``) nothing changes.
+
+Measured on ``pybullet`` (``mighty``, ``placo``; the plant suggests ``blend_gain`` 0.04 for
+``preview``): paper_a reached (goal error 0.003 mm, ZMP RMS 18.7 mm; it fell at 5.8 s
+before), paper_b reached (0.009 mm, 16.1 mm; before 17.7 mm), paper_c still falls (2.87 s:
+the goal change 0.21 s before a touchdown moves the target 11 cm back, the law saturates
+the ZMP at the toe to brake, the COM runs backwards, and the next lift-off waits for a
+ZMP that never enters the support sole). Without the mapping paper_a is reached too, less
+precisely (0.2 mm); with the mapping and the common 2 % blend it fell on paper_a (3.8 s)
+and paper_b (8.2 s), with 6 % on paper_a. Not adopted: the legs' momentum compensation
+of ``zmp-stepping`` (the preview reference shifted by ``-d``): the loop through the
+servoed legs diverged in the first double support (``d`` at its 30 mm bound, the ZMP
+saturated from 20 ms); the time-aware region of ``virtual-rail`` (fell on paper_a at
+1.3 s: preview latches the swing foot from the start of the step, so the region applies
+during the double support).
+
 **Defaults** tuned on ``pybullet`` (``mighty``, paper_a and paper_b): ``weight_jerk``
 5e-6 (Kajita's 1e-6 walks too, with more ZMP saturation; 2e-5 fell) and
 ``start_double_support_time`` 0.5 s (0.3 and 0.4 s fell at the start: from rest the
@@ -90,6 +116,7 @@ import numpy as np
 import scipy.linalg
 
 from controllers.base import ComStage, PlacedFeet
+from controllers.com.frames import TwoWorlds
 from controllers.com.reference import ComReference, FeedbackParams
 from controllers.geometry import clip_to_sole, in_sole, project, support_polygon
 from controllers.params import ParameterError, check_range, param
@@ -263,6 +290,18 @@ class PreviewParams(FeedbackParams):
     max_predicted_steps: int = param(
         4, "-", "footsteps asked of the footstep stage past the current touchdown, at most", ge=0
     )
+    stance_relative: bool = param(
+        True,
+        "-",
+        "blend/admittance: take the measured COM and CoP relative to the measured stance feet, "
+        "placed where the feet were commanded; the support polygon is the placed soles",
+    )
+    target_relative: bool = param(
+        True,
+        "-",
+        "with stance_relative: the footstep target (measured world) is moved with the support foot "
+        "from its measured to its placed pose before it is commanded and previewed",
+    )
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -325,6 +364,8 @@ class PreviewControl(ComStage):
             0.5 * (robot.sole.y_min + robot.sole.y_max),
         )
         n = self.gains.steps
+        self._stance_relative = params.stance_relative and params.feedback in ("blend", "admittance")
+        self._target_relative = self._stance_relative and params.target_relative
         self._extra = int(math.ceil(params.replan_period / params.preview_period)) + 2
         self._grid = np.arange(n + self._extra + 1) * params.preview_period
         self._reset_state()
@@ -335,13 +376,15 @@ class PreviewControl(ComStage):
         p = self.params
         self.reference = ComReference.from_params(p, self.zeta, self.dt)
         self.placed = PlacedFeet()  # where the feet were put down (commanded there)
+        self._worlds = TwoWorlds(self.placed)  # the measured world and the IK's
         self._k = 0  # cycles since reset
         self._acc = [0.0, 0.0]  # cart-table accelerations (x, y) [m/s^2]
         self._jerk = [0.0, 0.0]  # jerk held over the current sample [m/s^3]
         self._err_sum = [0.0, 0.0]  # sum of ZMP errors over samples [m]
         self._mode = _STAND
         self._swing: Foot | None = None
-        self._target: Pose2 | None = None
+        self._target: Pose2 | None = None  # the footstep stage's target (measured world)
+        self._target_ik: Pose2 | None = None  # the target commanded (the IK's world)
         self._t_start = 0.0
         self._t_liftoff = 0.0
         self._t_touchdown: float | None = None
@@ -421,7 +464,7 @@ class PreviewControl(ComStage):
         knots.append((self._t_start + self._ds, *support))
         t_end = self._t_touchdown
         knots.append((t_end, *support))
-        stance[swing] = self._target
+        stance[swing] = self._target_ik
         last_swing = swing
         t_horizon = t + p.preview_horizon
         lookahead = self.lookahead
@@ -563,17 +606,35 @@ class PreviewControl(ComStage):
     def _swing_motion(self, t: float) -> tuple[Pose2, float, bool]:
         """Advance the swing foot one cycle; returns its pose, height and touchdown flag."""
         progress = (t + self.dt - self._t_liftoff) / (self._t_touchdown - self._t_liftoff)
-        return self._swing_foot.advance(self._target, self._t_touchdown - t, progress)
+        return self._swing_foot.advance(self._target_ik, self._t_touchdown - t, progress)
 
     # -- one cycle ---------------------------------------------------------------------
 
+    def _command_target(self, obs: Observation, t: float) -> None:
+        """The target in the IK's world (``target_relative``), held with the target once frozen."""
+        if self._mode == _STAND or self._target is None:
+            self._target_ik = None
+            return
+        if self._mode == _SWING and self._t_touchdown - t <= self.params.freeze_time + 1e-9:
+            if self._target_ik is not None:
+                return
+        if self._target_relative:
+            self._target_ik = self._worlds.target_to_commanded(obs, self._swing.other, self._target)
+        else:
+            self._target_ik = self._target
+
     def step(self, obs: Observation, plan: FootstepPlan) -> Command:
         ref = self.reference
-        ref.update(obs)
+        relative = self._stance_relative
+        if relative:
+            ref.update(self._worlds.measured_state(obs, self._swing if self._mode == _SWING else None))
+        else:
+            ref.update(obs)
         t = obs.t
         self._t_now = t
         h = self.dt
         self._schedule(obs, plan, t)
+        self._command_target(obs, t)
         if self._k % self._every == 0:
             self._preview_sample(obs, t)
         self._k += 1
@@ -587,10 +648,14 @@ class PreviewControl(ComStage):
             mid.append((c_mid, a_mid))
         zx = mid[0][0] - mid[0][1] / zeta2
         zy = mid[1][0] - mid[1][1] / zeta2
-        left, right = obs.T_world_left, obs.T_world_right
+        # with stance_relative the ZMP lives in the IK's world, the feet where they were placed
+        ground = self.placed.left, self.placed.right
+        if not relative:
+            ground = obs.T_world_left, obs.T_world_right
+        left, right = ground
         sole = self._sole
         if self._mode == _DOUBLE and t >= self._t_start + self._ds - 1e-9:
-            support = obs.foot(self._swing.other)
+            support = ground[self._swing.other]
             if in_sole(support, sole, zx, zy, self.params.liftoff_margin):
                 self._liftoff(obs, t)
             else:  # wait one more cycle, keeping the swing duration
@@ -605,7 +670,7 @@ class PreviewControl(ComStage):
         phase = Phase.DOUBLE
         if self._mode == _SWING:
             support_foot = self._swing.other
-            T_world_support = obs.foot(support_foot)
+            T_world_support = ground[support_foot]
             if in_sole(T_world_support, sole, zx, zy):
                 zmp = (zx, zy)
             else:
@@ -635,7 +700,7 @@ class PreviewControl(ComStage):
             phase=phase,
             p_world_com=(com_x, com_y, self.robot.com_height),
             v_world_com=(ref.vx, ref.vy, 0.0),
-            p_world_zmp=zmp,
+            p_world_zmp=self._worlds.to_measured(obs, zmp) if relative else zmp,
             T_world_left=T_world_left,
             T_world_right=T_world_right,
             z_left=z_left,
@@ -656,6 +721,7 @@ class PreviewControl(ComStage):
             self._t_hold = t + h
             self._landed = swing
             self._replan_due = True
+            self._worlds.clear_support()
         return command
 
 

@@ -46,6 +46,7 @@ the support foot offsets every landing, and a foot whose measured pose is off it
 its commanded pose is on it steps on the spot forever (found on ``pybullet``, ``paper_c``;
 with it ``rail-zmp`` reaches paper_c there, 0.1 mm). :meth:`ZmpStepping.capture_point` and
 :meth:`ZmpStepping.swing_state` give the footstep stage their values in the measured world.
+The mapping is :class:`controllers.com.frames.TwoWorlds`, shared with ``preview``.
 
 **The legs' angular momentum** (``momentum_gain``, off by default). On a multibody robot the
 CoP is the LIPM's ZMP of the COM motion plus ``(-dL_y/dt, dL_x/dt) / (m g)``, ``L`` the
@@ -69,12 +70,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.base import ComStage, PlacedFeet
+from controllers.com.frames import TwoWorlds
 from controllers.com.reference import ComReference, FeedbackParams
 from controllers.geometry import clip_to_sole, in_sole, project, support_polygon
 from controllers.params import ParameterError, param
 from controllers.registry import COM_STAGES
 from controllers.swing import SwingFoot, min_acceleration_step  # noqa: F401 - re-exported
-from controllers.types import Command, Foot, FootstepPlan, Observation, Phase, Pose2, mid_pose, wrap_angle
+from controllers.types import Command, Foot, FootstepPlan, Observation, Phase, Pose2, mid_pose
 from robots import GRAVITY, RobotDescription
 
 
@@ -204,23 +206,6 @@ class LegMomentum:
         return c * ox - s * oy, s * ox + c * oy
 
 
-class _Measured:
-    """The measured COM state and CoP a feedback scheme reads (see ``stance_relative``)."""
-
-    __slots__ = ("p_world_com", "v_world_com", "p_world_zmp")
-
-    def __init__(self) -> None:
-        self.p_world_com = (0.0, 0.0, 0.0)
-        self.v_world_com = (0.0, 0.0, 0.0)
-        self.p_world_zmp: tuple[float, float] | None = None
-
-
-def _moved(pose: Pose2, source: Pose2, dest: Pose2) -> Pose2:
-    """``pose`` moved rigidly with a frame from ``source`` to ``dest``."""
-    lx, ly = source.inverse_apply(pose.x, pose.y)
-    return dest.compose(lx, ly, wrap_angle(pose.yaw - source.yaw))
-
-
 @COM_STAGES.register("zmp-stepping")
 class ZmpStepping(ComStage):
     """The paper's continuous controller: closed-form ZMP law (11) and swing law (16)."""
@@ -237,11 +222,9 @@ class ZmpStepping(ComStage):
         self._sole_cx = 0.5 * (robot.sole.x_min + robot.sole.x_max)
         self._sole_cy = 0.5 * (robot.sole.y_min + robot.sole.y_max)
         self._stance_relative = params.stance_relative and params.feedback in ("blend", "admittance")
-        self._measured = _Measured()
         self._momentum = (
             LegMomentum(robot, dt, params.momentum_filter_time) if params.momentum_gain > 0.0 else None
         )
-        self._stance_feet: tuple[Foot, ...] = (Foot.LEFT, Foot.RIGHT)
         self._target_relative = self._stance_relative and params.target_relative
         self._reset_state()
 
@@ -251,9 +234,9 @@ class ZmpStepping(ComStage):
         self._swing: Foot | None = None
         self._t_liftoff = 0.0
         self._placed = PlacedFeet()  # where each foot was last put down
+        self._worlds = TwoWorlds(self._placed)  # the measured world and the IK's
         self._swing_foot = SwingFoot(self._height, self.dt)
         self._target: Pose2 | None = None
-        self._support_map: tuple[Pose2, Pose2] | None = None  # (measured, placed) support foot
         self.steps = 0
         self.postponed = 0
         self.saturated_cycles = 0
@@ -278,24 +261,12 @@ class ZmpStepping(ComStage):
 
     def capture_point(self) -> tuple[float, float]:
         """The reference's capture point, in the measured world (moved with the support foot)."""
-        xi = self.reference.capture_point()
-        if self._support_map is None:
-            return xi
-        measured, placed = self._support_map
-        lx, ly = placed.inverse_apply(*xi)
-        return measured.compose(lx, ly)[:2]
+        return self._worlds.point_to_measured(self.reference.capture_point())
 
     def swing_state(self) -> tuple[Pose2, tuple[float, float, float]] | None:
         if self._swing is None:
             return None
-        pose, (vx, vy, vyaw) = self._swing_foot.state()
-        if self._support_map is None:
-            return pose, (vx, vy, vyaw)
-        placed, measured = self._support_map[1], self._support_map[0]
-        back = _moved(pose, placed, measured)  # the IK's world back into the measured one
-        dyaw = measured.yaw - placed.yaw
-        c, s = math.cos(dyaw), math.sin(dyaw)
-        return back, (c * vx - s * vy, s * vx + c * vy, vyaw)
+        return self._worlds.swing_to_measured(*self._swing_foot.state())
 
     @property
     def time_to_touchdown(self) -> float | None:
@@ -308,55 +279,10 @@ class ZmpStepping(ComStage):
         c, s = math.cos(pose.yaw), math.sin(pose.yaw)
         return pose.x + c * self._sole_cx - s * self._sole_cy, pose.y + s * self._sole_cx + c * self._sole_cy
 
-    def _to_commanded(self, obs: Observation, x: float, y: float) -> tuple[float, float]:
-        """A measured world point moved with the stance feet onto where they were placed.
-
-        The reference lives in the IK's world, where the feet on the ground stand where they
-        were put down; the robot's feet land a few millimetres off their targets (swing
-        tracking, slip at touchdown). Compared in the world frame, that rigid offset reads
-        as a COM error, which the ``blend`` pull integrates into a steady drift of the
-        reference (3 cm/s for 1.5 mm at 2 % a cycle, seen on ``pybullet``), the ZMP law
-        fighting it until it saturates. Each foot on the ground maps the point from its
-        measured pose to its placed pose; the result is the mean over those feet.
-        """
-        ox = oy = 0.0
-        feet = self._stance_feet
-        for foot in feet:
-            meas, placed = obs.foot(foot), self._placed[foot]
-            dyaw = placed.yaw - meas.yaw
-            c, s = math.cos(dyaw), math.sin(dyaw)
-            lx, ly = x - meas.x, y - meas.y
-            ox += placed.x + c * lx - s * ly
-            oy += placed.y + s * lx + c * ly
-        k = 1.0 / len(feet)
-        return ox * k, oy * k
-
-    def _measured_in_commanded_frame(self, obs: Observation) -> _Measured:
-        """The measured COM state and CoP in the IK's world (see :meth:`_to_commanded`)."""
-        self._stance_feet = (self._swing.other,) if self._swing is not None else (Foot.LEFT, Foot.RIGHT)
-        px, py = self._to_commanded(obs, obs.p_world_com[0], obs.p_world_com[1])
-        vx, vy = obs.v_world_com[0], obs.v_world_com[1]
-        dyaw = 0.0
-        for foot in self._stance_feet:
-            dyaw += wrap_angle(self._placed[foot].yaw - obs.foot(foot).yaw)
-        dyaw /= len(self._stance_feet)
-        c, s = math.cos(dyaw), math.sin(dyaw)
-        m = self._measured
-        m.p_world_com = (px, py, obs.p_world_com[2])
-        m.v_world_com = (c * vx - s * vy, s * vx + c * vy, obs.v_world_com[2])
-        zmp = obs.p_world_zmp
-        m.p_world_zmp = None if zmp is None else self._to_commanded(obs, zmp[0], zmp[1])
-        return m
-
-    def _to_measured(self, obs: Observation, zmp: tuple[float, float]) -> tuple[float, float]:
-        """A point of the IK's world back in the measured world (first order in the offset)."""
-        fx, fy = self._to_commanded(obs, zmp[0], zmp[1])
-        return 2.0 * zmp[0] - fx, 2.0 * zmp[1] - fy
-
     def step(self, obs: Observation, plan: FootstepPlan) -> Command:
         ref = self.reference
         relative = self._stance_relative
-        ref.update(self._measured_in_commanded_frame(obs) if relative else obs)
+        ref.update(self._worlds.measured_state(obs, self._swing) if relative else obs)
         params = self.params
         t = obs.t
         zeta = self.zeta
@@ -398,9 +324,7 @@ class ZmpStepping(ComStage):
             px, py = px - dx, py - dy  # the law for the reference (see the momentum offset)
             if self._target_relative:
                 # the target is in the measured world; the IK's is where the feet were put down
-                measured = obs.foot(support)
-                self._support_map = (measured, T_world_support)
-                target_ik = _moved(target, measured, T_world_support)
+                target_ik = self._worlds.target_to_commanded(obs, support, target)
             else:
                 target_ik = target
             sx, sy = self.sole_centre(target_ik)
@@ -448,7 +372,7 @@ class ZmpStepping(ComStage):
             phase=phase,
             p_world_com=(com_x, com_y, self.robot.com_height),
             v_world_com=(ref.vx, ref.vy, 0.0),
-            p_world_zmp=self._to_measured(obs, zmp) if relative else zmp,
+            p_world_zmp=self._worlds.to_measured(obs, zmp) if relative else zmp,
             T_world_left=T_world_left,
             T_world_right=T_world_right,
             z_left=z_left,
@@ -463,7 +387,7 @@ class ZmpStepping(ComStage):
             self._swing = None
             self._t_touchdown = None
             self._time_left = None
-            self._support_map = None
+            self._worlds.clear_support()
             self.steps += 1
         return command
 

@@ -75,3 +75,14 @@ def test_papers_experiment_c_is_walked(kind):
     summary = summarize(simulate(config), config)
     assert not summary["fell"], summary["fall_reason"]
     assert summary["goal_reached"], (summary["goal_error_m"], summary["goal_error_deg"])
+
+
+def test_preview_walks_papers_experiment_a():
+    """preview reaches paper_a's last goal (it fell at 5.8 s before the two-worlds mapping and 4 % blend)."""
+    from workbench.paths import resolve_config
+
+    config = load_config(resolve_config("paper_a"), ["plant.kind=pybullet", "locomotion.kind=preview"])
+    summary = summarize(simulate(config), config)
+    assert not summary["fell"], (summary["fall_reason"], summary["fall_time_s"])
+    assert summary["goal_reached"], (summary["goal_error_m"], summary["goal_error_deg"])
+    assert summary["zmp_tracking_rms_m"] < 0.025

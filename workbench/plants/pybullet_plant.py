@@ -152,11 +152,15 @@ class PybulletPlant(Plant):
     # 10-15 cm within each 0.1 s double support, and mighty fell on paper_a at 6.0 s, G1 at
     # 4.5 s; with 3 to 100 both walk paper_a/b/c (module docstring of controllers.mpc.herdt).
     # Qualified by the stage: preview's weight_zmp is another weight.
+    # preview pulls its reference 4 % a cycle (with its stance_relative/target_relative
+    # mapping): at 2 % it fell on paper_a (3.8 s) and paper_b (8.2 s), at 4-5 % both walk,
+    # at 6 % paper_a fell (module docstring of controllers.com.preview).
     locomotion_defaults = {
         "feedback": "blend",
         "liftoff_margin": 0.015,
         "momentum_gain": 1.0,
         "herdt-mpc.weight_zmp": 10.0,
+        "preview.blend_gain": 0.04,
     }
 
     def __init__(self, params: PybulletParams, robot: RobotDescription, dt: float) -> None:

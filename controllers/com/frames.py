@@ -1,0 +1,156 @@
+"""The two worlds of a COM stage on a robot: where the feet were placed, and where they are.
+
+A COM stage that commands the grounded feet where it put them down
+(:class:`~controllers.base.PlacedFeet`) works in the IK's world; the plant measures the
+robot in its own. The two differ by the rigid motion of each stance foot from its placed
+to its measured pose: a foot lands a few millimetres off its target, and a support foot
+may slip or turn by a few degrees after a hard landing (on ``pybullet``). Compared in one
+frame, that offset reads as a COM error, and a footstep target computed from the measured
+feet is off by the support foot's slip once commanded in the IK's world.
+
+:class:`TwoWorlds` maps between them for the stages that use it (``zmp-stepping`` and
+``preview``, their ``stance_relative`` and ``target_relative`` settings):
+
+- :meth:`TwoWorlds.measured_state`: the measured COM state and CoP moved, with the feet on
+  the ground, from their measured onto their placed poses (the mean over those feet), for
+  the feedback scheme (:class:`~controllers.com.reference.ComReference`) to read;
+- :meth:`TwoWorlds.to_measured`: a point of the IK's world (the commanded ZMP) back in the
+  measured world, to first order in the offset;
+- :meth:`TwoWorlds.target_to_commanded`: a footstep target of the measured world,
+  commanded at ``T_placed T_measured^-1 T_target`` of the support foot, so that it lands
+  where it was asked relative to the foot it steps from; the map is kept until
+  :meth:`TwoWorlds.clear_support` (a touchdown) for :meth:`TwoWorlds.point_to_measured`
+  and :meth:`TwoWorlds.swing_to_measured`, which give a footstep stage the stage's capture
+  point and swing-foot state in its (measured) world.
+"""
+
+from __future__ import annotations
+
+import math
+
+from controllers.base import PlacedFeet
+from controllers.types import Foot, Observation, Pose2, wrap_angle
+
+BOTH_FEET = (Foot.LEFT, Foot.RIGHT)
+
+
+def moved(pose: Pose2, source: Pose2, dest: Pose2) -> Pose2:
+    """``pose`` moved rigidly with a frame from ``source`` to ``dest``."""
+    lx, ly = source.inverse_apply(pose.x, pose.y)
+    return dest.compose(lx, ly, wrap_angle(pose.yaw - source.yaw))
+
+
+class MeasuredState:
+    """The measured COM state and CoP a feedback scheme reads, in the IK's world."""
+
+    __slots__ = ("p_world_com", "v_world_com", "p_world_zmp")
+
+    def __init__(self) -> None:
+        self.p_world_com = (0.0, 0.0, 0.0)  # [m]
+        self.v_world_com = (0.0, 0.0, 0.0)  # [m/s]
+        self.p_world_zmp: tuple[float, float] | None = None  # [m]
+
+
+class TwoWorlds:
+    """Maps points and poses between the measured world and the IK's (placed feet) world.
+
+    Args:
+        placed: where the stage put each foot down (read, never written here).
+    """
+
+    __slots__ = ("placed", "stance_feet", "support_map", "_measured")
+
+    def __init__(self, placed: PlacedFeet) -> None:
+        self.placed = placed
+        self.stance_feet: tuple[Foot, ...] = BOTH_FEET  # the feet the last map was taken on
+        self.support_map: tuple[Pose2, Pose2] | None = None  # (measured, placed) support foot
+        self._measured = MeasuredState()
+
+    def to_commanded(self, obs: Observation, x: float, y: float) -> tuple[float, float]:
+        """A measured world point moved with the stance feet onto where they were placed.
+
+        The robot's feet land a few millimetres off their targets (swing tracking, slip at
+        touchdown). Compared in the world frame, that rigid offset reads as a COM error,
+        which the ``blend`` pull integrates into a steady drift of the reference (3 cm/s
+        for 1.5 mm at 2 % a cycle, seen on ``pybullet``). Each foot on the ground
+        (:attr:`stance_feet`) maps the point from its measured pose to its placed pose; the
+        result is the mean over those feet.
+        """
+        ox = oy = 0.0
+        feet = self.stance_feet
+        placed_feet = self.placed
+        for foot in feet:
+            meas, placed = obs.foot(foot), placed_feet[foot]
+            if meas == placed:  # exact where the plant puts the feet where commanded (lipm)
+                ox += x
+                oy += y
+                continue
+            dyaw = placed.yaw - meas.yaw
+            c, s = math.cos(dyaw), math.sin(dyaw)
+            lx, ly = x - meas.x, y - meas.y
+            ox += placed.x + c * lx - s * ly
+            oy += placed.y + s * lx + c * ly
+        k = 1.0 / len(feet)
+        return ox * k, oy * k
+
+    def measured_state(self, obs: Observation, swing: Foot | None) -> MeasuredState:
+        """The measured COM state and CoP in the IK's world, ``swing`` (if any) in the air.
+
+        The returned object is reused by the next call.
+        """
+        self.stance_feet = (swing.other,) if swing is not None else BOTH_FEET
+        px, py = self.to_commanded(obs, obs.p_world_com[0], obs.p_world_com[1])
+        vx, vy = obs.v_world_com[0], obs.v_world_com[1]
+        dyaw = 0.0
+        for foot in self.stance_feet:
+            dyaw += wrap_angle(self.placed[foot].yaw - obs.foot(foot).yaw)
+        dyaw /= len(self.stance_feet)
+        c, s = math.cos(dyaw), math.sin(dyaw)
+        m = self._measured
+        m.p_world_com = (px, py, obs.p_world_com[2])
+        m.v_world_com = (c * vx - s * vy, s * vx + c * vy, obs.v_world_com[2])
+        zmp = obs.p_world_zmp
+        m.p_world_zmp = None if zmp is None else self.to_commanded(obs, zmp[0], zmp[1])
+        return m
+
+    def to_measured(self, obs: Observation, point: tuple[float, float]) -> tuple[float, float]:
+        """A point of the IK's world back in the measured world (first order in the offset).
+
+        Uses the stance feet of the last :meth:`measured_state`.
+        """
+        fx, fy = self.to_commanded(obs, point[0], point[1])
+        return 2.0 * point[0] - fx, 2.0 * point[1] - fy
+
+    def target_to_commanded(self, obs: Observation, support: Foot, target: Pose2) -> Pose2:
+        """A target of the measured world moved with ``support`` from its measured to its placed pose.
+
+        Keeps the map for :meth:`point_to_measured` and :meth:`swing_to_measured`.
+        """
+        measured, placed = obs.foot(support), self.placed[support]
+        self.support_map = (measured, placed)
+        return moved(target, measured, placed)
+
+    def clear_support(self) -> None:
+        """Forget the support foot's map (after a touchdown)."""
+        self.support_map = None
+
+    def point_to_measured(self, point: tuple[float, float]) -> tuple[float, float]:
+        """A point of the IK's world in the measured world, moved with the support foot."""
+        if self.support_map is None:
+            return point
+        measured, placed = self.support_map
+        lx, ly = placed.inverse_apply(*point)
+        return measured.compose(lx, ly)[:2]
+
+    def swing_to_measured(
+        self, pose: Pose2, rates: tuple[float, float, float]
+    ) -> tuple[Pose2, tuple[float, float, float]]:
+        """A swing-foot pose and rates (x, y [m/s], yaw [rad/s]) of the IK's world, measured world."""
+        if self.support_map is None:
+            return pose, rates
+        measured, placed = self.support_map
+        back = moved(pose, placed, measured)
+        dyaw = measured.yaw - placed.yaw
+        c, s = math.cos(dyaw), math.sin(dyaw)
+        vx, vy, vyaw = rates
+        return back, (c * vx - s * vy, s * vx + c * vy, vyaw)
