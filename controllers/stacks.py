@@ -47,10 +47,11 @@ register_stack(
     "virtual-rail",
     "zmp-stepping",
     "rail-zmp with the time-aware allowable region (the paper's proposed extension)",
-    # the target stops moving 30 ms before touchdown: the swing foot's reach is then
-    # +-1.5 mm, and corrections only chase the capture point's last tracking errors (on
-    # pybullet, paper_a: 182 corrected cycles, ZMP RMS 19.5 mm; frozen: none, 9.6 mm)
-    {"time_aware": True, "freeze_time": 0.03},
+    # the target stops moving 20 ms before touchdown: the swing foot's reach is then
+    # +-0.7 mm, and corrections only chase the capture point's last tracking errors (on
+    # pybullet, paper_a: 182 corrected cycles, ZMP RMS 19.5 mm; frozen: none, 9.6 mm).
+    # 30 ms cost one fall in goal-change on pybullet (backwards, changed at 2.38 s)
+    {"time_aware": True, "freeze_time": 0.02},
 )
 
 # keys of [locomotion] that swap the halves of a composed stack

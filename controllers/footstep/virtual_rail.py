@@ -64,10 +64,11 @@ foot spins on the floor and the robot falls (``paper_c``, 3.28 s); with ``A = 10
 walks paper_c. The constraint applies once the swing foot has lifted off: before, the ZMP
 may still be anywhere in the double-support polygon, which the single-sole box ignores
 (applied then, it made a foot near its goal step on the spot forever). The stack
-``rail-zmp-adaptive`` also freezes the target 30 ms before touchdown (``freeze_time``): the
-swing reach is then +-1.5 mm and the collapsing capture-point box only chased the reference
+``rail-zmp-adaptive`` also freezes the target 20 ms before touchdown (``freeze_time``): the
+swing reach is then +-0.7 mm and the collapsing capture-point box only chased the reference
 capture point's last millimetres of tracking error (pybullet, paper_a: 182 corrected
-cycles and a ZMP RMS of 19.5 mm; frozen, none and 9.6 mm, as ``rail-zmp``).
+cycles and a ZMP RMS of 19.5 mm; frozen, none and 9.6 mm, as ``rail-zmp``; frozen 30 ms
+before touchdown, one goal change of the goal-change sweep made it fall).
 """
 
 from __future__ import annotations
