@@ -27,11 +27,48 @@ feet is off by the support foot's slip once commanded in the IK's world.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 from controllers.base import PlacedFeet
+from controllers.com.reference import FeedbackParams
+from controllers.params import param
 from controllers.types import Foot, Observation, Pose2, wrap_angle
 
 BOTH_FEET = (Foot.LEFT, Foot.RIGHT)
+
+
+@dataclass(frozen=True)
+class TwoWorldsParams(FeedbackParams):
+    """The feedback settings and the two-worlds mapping of a COM stage, for its parameters to inherit.
+
+    The mapping acts only with the feedback schemes that read the measured state into a
+    reference (``blend``, ``admittance``).
+    """
+
+    stance_relative: bool = param(
+        True,
+        "-",
+        "blend/admittance: take the measured COM and CoP relative to the measured stance feet, "
+        "placed where the feet were commanded (a foot landing off its target does not drag the "
+        "reference); the support polygon is the placed soles",
+    )
+    target_relative: bool = param(
+        True,
+        "-",
+        "with stance_relative: the footstep target (measured world) is moved with the support foot "
+        "from its measured to its placed pose before it is commanded (a slipped support foot does not "
+        "offset the landing)",
+    )
+
+    @property
+    def maps_stance(self) -> bool:
+        """Whether the measured state is mapped into the IK's world."""
+        return self.stance_relative and self.feedback in ("blend", "admittance")
+
+    @property
+    def maps_target(self) -> bool:
+        """Whether the footstep target is mapped into the IK's world."""
+        return self.maps_stance and self.target_relative
 
 
 def moved(pose: Pose2, source: Pose2, dest: Pose2) -> Pose2:

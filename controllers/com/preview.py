@@ -116,8 +116,8 @@ import numpy as np
 import scipy.linalg
 
 from controllers.base import ComStage, PlacedFeet
-from controllers.com.frames import TwoWorlds
-from controllers.com.reference import ComReference, FeedbackParams
+from controllers.com.frames import TwoWorlds, TwoWorldsParams
+from controllers.com.reference import ComReference
 from controllers.geometry import clip_to_sole, in_sole, project, support_polygon
 from controllers.params import ParameterError, check_range, param
 from controllers.registry import COM_STAGES
@@ -250,8 +250,8 @@ def preview_gains(
 
 
 @dataclass(frozen=True)
-class PreviewParams(FeedbackParams):
-    """Parameters of the preview-control COM stage (the feedback settings first)."""
+class PreviewParams(TwoWorldsParams):
+    """Parameters of the preview-control COM stage (the feedback and two-worlds settings first)."""
 
     preview_period: float = param(
         0.005,
@@ -289,18 +289,6 @@ class PreviewParams(FeedbackParams):
     )
     max_predicted_steps: int = param(
         4, "-", "footsteps asked of the footstep stage past the current touchdown, at most", ge=0
-    )
-    stance_relative: bool = param(
-        True,
-        "-",
-        "blend/admittance: take the measured COM and CoP relative to the measured stance feet, "
-        "placed where the feet were commanded; the support polygon is the placed soles",
-    )
-    target_relative: bool = param(
-        True,
-        "-",
-        "with stance_relative: the footstep target (measured world) is moved with the support foot "
-        "from its measured to its placed pose before it is commanded and previewed",
     )
 
     def __post_init__(self) -> None:
@@ -364,8 +352,7 @@ class PreviewControl(ComStage):
             0.5 * (robot.sole.y_min + robot.sole.y_max),
         )
         n = self.gains.steps
-        self._stance_relative = params.stance_relative and params.feedback in ("blend", "admittance")
-        self._target_relative = self._stance_relative and params.target_relative
+        self._stance_relative, self._target_relative = params.maps_stance, params.maps_target
         self._extra = int(math.ceil(params.replan_period / params.preview_period)) + 2
         self._grid = np.arange(n + self._extra + 1) * params.preview_period
         self._reset_state()

@@ -70,8 +70,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.base import ComStage, PlacedFeet
-from controllers.com.frames import TwoWorlds
-from controllers.com.reference import ComReference, FeedbackParams
+from controllers.com.frames import TwoWorlds, TwoWorldsParams
+from controllers.com.reference import ComReference
 from controllers.geometry import clip_to_sole, in_sole, project, support_polygon
 from controllers.params import ParameterError, param
 from controllers.registry import COM_STAGES
@@ -81,8 +81,8 @@ from robots import GRAVITY, RobotDescription
 
 
 @dataclass(frozen=True)
-class ZmpSteppingParams(FeedbackParams):
-    """Parameters of the ZMP-stepping COM stage (the feedback settings are inherited)."""
+class ZmpSteppingParams(TwoWorldsParams):
+    """Parameters of the ZMP-stepping COM stage (the feedback and two-worlds settings are inherited)."""
 
     step_time: float = param(0.8, "s", "stepping time T from the start of a step to touchdown", gt=0.0)
     min_remaining_time: float = param(
@@ -110,19 +110,6 @@ class ZmpSteppingParams(FeedbackParams):
     )
     momentum_filter_time: float = param(0.015, "s", "time constant of the low-pass filter on dL/dt", gt=0.0)
     momentum_limit: float = param(0.03, "m", "bound on each component of the compensated offset", gt=0.0)
-    stance_relative: bool = param(
-        True,
-        "-",
-        "blend/admittance: take the measured COM and CoP relative to the measured stance feet, "
-        "placed where the feet were commanded (a foot landing off its target does not drag the reference)",
-    )
-    target_relative: bool = param(
-        True,
-        "-",
-        "with stance_relative: the footstep target (measured world) is moved with the support foot "
-        "from its measured to its placed pose before it is commanded (a slipped support foot does not "
-        "offset the landing)",
-    )
 
     def __post_init__(self) -> None:
         if not self.min_swing_time < self.step_time:
@@ -221,11 +208,10 @@ class ZmpStepping(ComStage):
         self._floor = max(params.min_remaining_time, dt)
         self._sole_cx = 0.5 * (robot.sole.x_min + robot.sole.x_max)
         self._sole_cy = 0.5 * (robot.sole.y_min + robot.sole.y_max)
-        self._stance_relative = params.stance_relative and params.feedback in ("blend", "admittance")
+        self._stance_relative, self._target_relative = params.maps_stance, params.maps_target
         self._momentum = (
             LegMomentum(robot, dt, params.momentum_filter_time) if params.momentum_gain > 0.0 else None
         )
-        self._target_relative = self._stance_relative and params.target_relative
         self._reset_state()
 
     def _reset_state(self) -> None:

@@ -392,12 +392,15 @@ class VirtualRail(FootstepStage):
 
     def _fallback(self, body0: Pose2, goal: Pose2, support: Pose2, swing: Foot) -> Pose2:
         """No rail point is allowable: the region point nearest to the rail start."""
-        p = self.rail_point(body0, goal, swing, 0.0)
-        x, y = support.inverse_apply(p.x, p.y)
+        return self._into_region(support, swing, self.rail_point(body0, goal, swing, 0.0))
+
+    def _into_region(self, support: Pose2, swing: Foot, pose: Pose2) -> Pose2:
+        """``pose`` projected into the allowable region of ``support`` (position and yaw)."""
+        x, y = support.inverse_apply(pose.x, pose.y)
         side = swing.side
         qx, qy = project(self.region.polygon, x, side * y)
         lo, hi = self.region.yaw_range
-        rel = min(max(side * wrap_angle(p.yaw - support.yaw), lo), hi)
+        rel = min(max(side * wrap_angle(pose.yaw - support.yaw), lo), hi)
         return support.compose(qx, side * qy, side * rel)
 
     def _nearest_reachable(
@@ -423,12 +426,7 @@ class VirtualRail(FootstepStage):
         target = support.compose(qx, side * qy, rel)
         if reach is None or reach.contains(target):
             return target
-        target = reach.clamp(target)
-        x, y = support.inverse_apply(target.x, target.y)
-        qx, qy = project(self.region.polygon, x, side * y)
-        lo, hi = self.region.yaw_range
-        rel = min(max(side * wrap_angle(target.yaw - support.yaw), lo), hi)
-        return support.compose(qx, side * qy, side * rel)
+        return self._into_region(support, swing, reach.clamp(target))
 
     def _update_anchors(self, obs: Observation, swing_latched: Foot | None) -> None:
         for foot in (Foot.LEFT, Foot.RIGHT):
@@ -514,8 +512,7 @@ class VirtualRail(FootstepStage):
         """Targets the swing foot can land on in ``remaining`` [s] within its acceleration bounds.
 
         From the COM stage's commanded swing-foot state when that foot is in the air, else
-        from ``resting`` at rest (a foot still on the ground; optimistic, since its swing
-        starts later than now).
+        (no COM stage, or one that reports no swing state) from ``resting``, at rest.
         """
         state = None
         if self.com_stage is not None and self.com_stage.swing_latched is swing:

@@ -669,8 +669,7 @@ def build_qp(
     foot_share2: list[float] = []
     hulls: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     sole_bounds = _sole_rows(0.0, sole, margin if sole_margin is None else sole_margin)[1]
-    transfer_bounds = _sole_rows(0.0, sole, margin)[1]
-    local_normals = _sole_rows(0.0, sole, margin)[0]
+    local_normals, transfer_bounds = _sole_rows(0.0, sole, margin)
     for j, s in enumerate(supports):
         fc2, w1, w2 = -1, 1.0, 0.0
         if s.hull is not None:
