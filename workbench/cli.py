@@ -17,8 +17,13 @@ DEFAULT_SCENARIO = "paper_a"
 
 
 def _print_summary(summary: dict, out: Path) -> None:
-    fell = summary["fell"]
-    status = f"FELL at {summary['fall_time_s']:.3f} s ({summary['fall_reason']})" if fell else "no fall"
+    outcome = summary["outcome"]
+    if outcome == "fell":
+        status = f"FELL at {summary['fall_time_s']:.3f} s ({summary['fall_reason']})"
+    elif outcome == "stalled":
+        status = f"STALLED at {summary['stall_time_s']:.3f} s ({summary['stall_reason']})"
+    else:
+        status = f"{outcome}, no fall"
     t = summary["timing_us"]
     loco = t.get("footstep+com", t["locomotion"])
     print(
@@ -31,6 +36,12 @@ def _print_summary(summary: dict, out: Path) -> None:
         f" ({'reached' if summary['goal_reached'] else 'not reached'})"
     )
     print(f"  ZMP tracking {summary['zmp_tracking_rms_m'] * 1e3:.2f} mm RMS")
+    if summary["touchdown_cp_error_max_m"] is not None:
+        print(
+            f"  touchdowns   capture point {summary['touchdown_cp_error_rms_m'] * 1e3:.1f} mm RMS,"
+            f" {summary['touchdown_cp_error_max_m'] * 1e3:.1f} mm max from the landed sole's centre;"
+            f" {summary['touchdown_cp_outside_max_m'] * 1e3:.1f} mm max outside both soles"
+        )
     print(
         f"  compute      locomotion {loco['median']:.1f} us median, {loco['p99']:.1f} us p99;"
         f" cycle {t['cycle']['median']:.1f} us median"
@@ -113,14 +124,15 @@ def _print_tallies(rows: list[dict]) -> None:
     from workbench.suites.tally import tally
 
     print(
-        f"  {'stack':18s} {'plant':10s} {'runs':>5s} {'success':>8s} {'fell':>5s} {'failed':>6s} "
-        f"{'wall/run':>9s}"
+        f"  {'stack':18s} {'plant':10s} {'runs':>5s} {'success':>8s} {'fell':>5s} {'stalled':>7s} "
+        f"{'failed':>6s} {'cp err max':>10s} {'wall/run':>9s}"
     )
     for t in tally(rows):
         wall = f"{t.median_wall_s:.2f} s" if t.median_wall_s is not None else "-"
+        cp = f"{1e3 * t.cp_error_max_m:.1f} mm" if t.cp_error_max_m is not None else "-"
         print(
             f"  {t.stack:18s} {t.plant:10s} {t.runs:5d} {100 * t.success_rate:7.1f}% {t.fell:5d} "
-            f"{t.failed:6d} {wall:>9s}"
+            f"{t.stalled:7d} {t.failed:6d} {cp:>10s} {wall:>9s}"
         )
 
 

@@ -1,19 +1,36 @@
-"""One simulation: observe -> locomotion -> IK -> plant, every cycle, each stage timed."""
+"""One simulation: observe -> locomotion -> IK -> plant, every cycle, each stage timed.
+
+Besides the plant's fall test, the loop watches for a *stall*: a run that makes no
+progress ends as ``stalled`` once ``scenario.stall_time`` has passed without a touchdown
+while the robot is away from its goal (measured from the last touchdown, goal change, push
+or cycle at the goal), either with a step due that never lands (touchdown postponed) or
+with no step at all. At every touchdown it records the capture-point error: the distance
+from the measured capture point to the landed sole's centre, and how far it lies outside
+the support polygon of both soles.
+"""
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from controllers import IK_STAGES, build_locomotion
+from controllers.geometry import distance_outside, support_polygon
+from controllers.params import ControllerError, ParameterError
 from controllers.types import Pose2, wrap_angle
 from workbench.config import RunConfig
+from workbench.errors import ConfigError, RunError
 from workbench.plants import PLANTS
 from workbench.quiet import silenced_fds
+
+REACH_TOLERANCE_M = 0.02  # [m] the body is "at the goal" within this distance
+REACH_TOLERANCE_DEG = 3.0  # [deg] and this yaw error
 
 TRACE_COLUMNS = (
     "t",
@@ -28,9 +45,12 @@ TRACE_COLUMNS = (
     "target_x", "target_y", "target_yaw",
     "goal_x", "goal_y", "goal_yaw",
     "time_to_touchdown",
+    "touchdown_cp_error",
 )  # fmt: skip
 """Trace columns: SI units, yaw in rad; ``zmp`` is the applied (lipm) or measured ZMP;
-``phase`` 0 double, 1 left support, 2 right support; ``swing`` -1 none, 0 left, 1 right."""
+``phase`` 0 double, 1 left support, 2 right support; ``swing`` -1 none, 0 left, 1 right;
+``touchdown_cp_error`` the capture point's distance to the landed sole's centre in the cycle
+at whose end a foot lands, NaN in the others."""
 
 
 @dataclass
@@ -49,6 +69,9 @@ class RunResult:
     wall_time_s: float
     stats: dict[str, Any] = field(default_factory=dict)
     final_body: Pose2 | None = None
+    stalled: bool = False
+    stall_time_s: float | None = None
+    stall_reason: str = ""
     keyframes: list[tuple[float, tuple, tuple, tuple]] = field(default_factory=list)  # see Plant
 
 
@@ -65,15 +88,56 @@ def simulate(config: RunConfig, progress: Any = None) -> RunResult:
         config: validated configuration.
         progress: optional callable ``progress(t)`` called about every simulated second.
     """
-    robot, dt = config.robot, config.dt
-    with silenced_fds():  # C++ libraries (PyBullet, PlaCo) print while loading models
-        plant = PLANTS.get(config.plant.kind)(config.plant.params, robot, dt)
-        locomotion = build_locomotion(config.locomotion_kind, config.locomotion, robot, dt)
-        ik = IK_STAGES.get(config.ik.kind)(config.ik.params, robot, dt)
+    plant, locomotion, ik = build_stages(config)
     try:
-        return _loop(config, plant, locomotion, ik, progress)
+        with stage_errors("locomotion", config.locomotion_kind):
+            return _loop(config, plant, locomotion, ik, progress)
     finally:
         plant.close()
+
+
+@contextlib.contextmanager
+def stage_errors(section: str, kind: str) -> Iterator[None]:
+    """A stage's parameter error as the one-line ConfigError; another controller error as RunError.
+
+    The message is prefixed with the section and kind of the stage (``locomotion (preview):``)
+    unless it already names the section.
+    """
+    try:
+        yield
+    except (ConfigError, RunError):
+        raise
+    except ControllerError as exc:
+        message = str(exc)
+        if not message.startswith(f"{section}."):
+            message = f"{section} ({kind}): {message}"
+        if isinstance(exc, ParameterError):
+            raise ConfigError(message) from None
+        raise RunError(message) from None
+
+
+def build_stages(config: RunConfig) -> tuple[Any, Any, Any]:
+    """The plant, locomotion and IK stages of ``config``.
+
+    Raises:
+        ConfigError: a stage refused its parameters (a cross-field check, e.g. a period that
+            is not a multiple of the control cycle): one line naming the stage.
+    """
+    robot, dt = config.robot, config.dt
+    plant = None
+    try:
+        with silenced_fds():  # C++ libraries (PyBullet, PlaCo) print while loading models
+            with stage_errors("plant", config.plant.kind):
+                plant = PLANTS.get(config.plant.kind)(config.plant.params, robot, dt)
+            with stage_errors("locomotion", config.locomotion_kind):
+                locomotion = build_locomotion(config.locomotion_kind, config.locomotion, robot, dt)
+            with stage_errors("ik", config.ik.kind):
+                ik = IK_STAGES.get(config.ik.kind)(config.ik.params, robot, dt)
+    except BaseException:
+        if plant is not None:
+            plant.close()
+        raise
+    return plant, locomotion, ik
 
 
 def _loop(config, plant, locomotion, ik, progress) -> RunResult:
@@ -107,14 +171,22 @@ def _loop(config, plant, locomotion, ik, progress) -> RunResult:
     settle_after = scenario.last_event_time
     last_goal = scenario.last_goal.pose
     settled_since: float | None = None
+    stall_time = scenario.stall_time
+    sole = config.robot.sole
+    progress_t = 0.0  # last touchdown, goal change, push or cycle at the goal
+    stall: tuple[float, str] | None = None
+    previous_goal: Pose2 | None = None
     cycles = 0
     for k in range(n):
         c0 = clock()
         t = obs.t
         goal = scenario.goal_at(t) or standing_goal
+        if goal != previous_goal:
+            progress_t, previous_goal = t, goal
         while pushes and pushes[0].t <= t + 1e-12:
             push = pushes.pop(0)
             plant.push(push.impulse, push.duration)
+            progress_t = t
         command = locomotion.step(obs, goal)
         c1 = clock()
         q = ik.solve(command, obs)
@@ -127,6 +199,9 @@ def _loop(config, plant, locomotion, ik, progress) -> RunResult:
         swing = command.swing
         L, R = obs.T_world_left, obs.T_world_right
         zmp = new_obs.p_world_zmp or (math.nan, math.nan)
+        cp_error = math.nan
+        if command.touchdown and swing is not None:
+            cp_error, cp_outside = touchdown_capture_point(new_obs, swing, sole, zeta)
         rows.append((
             t, com[0], com[1], com[2], vel[0], vel[1],
             com[0] + vel[0] / zeta, com[1] + vel[1] / zeta,
@@ -138,6 +213,7 @@ def _loop(config, plant, locomotion, ik, progress) -> RunResult:
             *(target if target is not None else (math.nan, math.nan, math.nan)),
             goal.x, goal.y, goal.yaw,
             math.nan if command.time_to_touchdown is None else command.time_to_touchdown,
+            cp_error,
         ))  # fmt: skip
         if command.touchdown and swing is not None:
             pose = command.foot(swing)
@@ -147,7 +223,10 @@ def _loop(config, plant, locomotion, ik, progress) -> RunResult:
                 "x_m": pose.x,
                 "y_m": pose.y,
                 "yaw_deg": math.degrees(wrap_angle(pose.yaw)),
+                "cp_error_m": round(cp_error, 6),
+                "cp_outside_m": round(cp_outside, 6),
             })  # fmt: skip
+            progress_t = t
         obs = new_obs
         t_loco[k] = c1 - c0
         t_ik[k] = c2 - c1
@@ -163,6 +242,17 @@ def _loop(config, plant, locomotion, ik, progress) -> RunResult:
             next_report += 1.0
         if plant.fall.fell:
             break
+        if stall_time > 0.0:
+            if _at_goal(obs, goal):
+                progress_t = t
+            elif t - progress_t >= stall_time:
+                distance = math.hypot(obs.T_world_body.x - goal.x, obs.T_world_body.y - goal.y)
+                if command.swing is not None:
+                    why = f"touchdown_postponed: a step due for {t - progress_t:.2f} s and none landed"
+                else:
+                    why = f"no_step: none for {t - progress_t:.2f} s"
+                stall = (obs.t, f"{why}, {1e3 * distance:.0f} mm from the goal")
+                break
         if settle > 0.0 and t >= settle_after:
             if command.swing is None and command.phase == 0 and _at_goal(obs, last_goal):
                 settled_since = t if settled_since is None else settled_since
@@ -192,13 +282,30 @@ def _loop(config, plant, locomotion, ik, progress) -> RunResult:
         stats=stats,
         final_body=obs.T_world_body,
         keyframes=list(plant.keyframes),
+        stalled=stall is not None,
+        stall_time_s=None if stall is None else round(stall[0], 6),
+        stall_reason="" if stall is None else stall[1],
     )
+
+
+def touchdown_capture_point(obs: Any, landed: Any, sole: Any, zeta: float) -> tuple[float, float]:
+    """Capture-point error of a touchdown [m]: distance to the landed sole's centre, and outside both soles.
+
+    Both from the measured state after the touchdown cycle (``obs``): the capture point
+    ``p + v / zeta`` of the COM, the landed foot's pose.
+    """
+    xi_x = obs.p_world_com[0] + obs.v_world_com[0] / zeta
+    xi_y = obs.p_world_com[1] + obs.v_world_com[1] / zeta
+    foot = obs.foot(landed)
+    cx, cy = 0.5 * (sole.x_min + sole.x_max), 0.5 * (sole.y_min + sole.y_max)
+    centre = foot.compose(cx, cy)
+    error = math.hypot(xi_x - centre.x, xi_y - centre.y)
+    outside = distance_outside(support_polygon(obs.T_world_left, obs.T_world_right, sole), xi_x, xi_y)
+    return error, outside
 
 
 def _at_goal(obs: Any, goal: Pose2) -> bool:
     """Whether the mid-feet frame is within the reach tolerance of ``goal``."""
-    from workbench.metrics import REACH_TOLERANCE_DEG, REACH_TOLERANCE_M
-
     body = obs.T_world_body
     return (
         math.hypot(body.x - goal.x, body.y - goal.y) <= REACH_TOLERANCE_M

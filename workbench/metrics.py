@@ -8,11 +8,9 @@ from typing import Any
 import numpy as np
 
 from controllers.types import Pose2, wrap_angle
-from workbench.loop import TRACE_COLUMNS, RunResult
+from workbench.loop import REACH_TOLERANCE_DEG, REACH_TOLERANCE_M, TRACE_COLUMNS, RunResult
 
 COL = {name: i for i, name in enumerate(TRACE_COLUMNS)}
-REACH_TOLERANCE_M = 0.02  # [m] the body is "at the goal" within this distance
-REACH_TOLERANCE_DEG = 3.0  # [deg] and this yaw error
 
 
 def timing_stats(ns: np.ndarray) -> dict[str, float]:
@@ -64,17 +62,42 @@ def zmp_tracking_rms(trace: np.ndarray) -> float:
     return float(np.sqrt(np.mean(d * d))) if d.size else math.nan
 
 
+OUTCOMES = ("reached", "walked", "stalled", "fell")
+"""Outcomes of a run: the goal reached; still making progress when the time ran out; no
+progress (:mod:`workbench.loop`'s stall watchdog); a fall (the plant's criterion)."""
+
+
+def run_outcome(result: RunResult, reached: bool) -> tuple[str, str]:
+    """The outcome of a run and its reason (empty for reached and walked)."""
+    if result.fell:
+        return "fell", result.fall_reason
+    if result.stalled:
+        return "stalled", result.stall_reason
+    return ("reached" if reached else "walked"), ""
+
+
 def summarize(result: RunResult, config: Any) -> dict[str, Any]:
     """The ``summary.json`` content of a run."""
     scenario = config.scenario
     last = scenario.last_goal
     err_m, err_deg = body_error(result.final_body, last.pose)
-    reach = None if result.fell else time_to_reach(result.trace, last.pose, last.t)
+    reach = None if result.fell or result.stalled else time_to_reach(result.trace, last.pose, last.t)
+    reached = bool(
+        not result.fell
+        and not result.stalled
+        and err_m <= REACH_TOLERANCE_M
+        and err_deg <= REACH_TOLERANCE_DEG
+    )
+    outcome, reason = run_outcome(result, reached)
     stages = {name: timing_stats(ns) for name, ns in result.timings_ns.items()}
     if "footstep" in result.timings_ns and "com" in result.timings_ns:
         both = result.timings_ns["footstep"] + result.timings_ns["com"]
         stages["footstep+com"] = timing_stats(both)
+    cp = np.array([f["cp_error_m"] for f in result.footsteps], dtype=float)
+    outside = np.array([f["cp_outside_m"] for f in result.footsteps], dtype=float)
     return {
+        "outcome": outcome,
+        "outcome_reason": reason,
         "locomotion": config.locomotion_kind,
         "plant": config.plant.kind,
         "ik": config.ik.kind,
@@ -85,13 +108,18 @@ def summarize(result: RunResult, config: Any) -> dict[str, Any]:
         "fall_reason": result.fall_reason,
         "goal_error_m": round(err_m, 6),
         "goal_error_deg": round(err_deg, 4),
-        "goal_reached": bool(
-            not result.fell and err_m <= REACH_TOLERANCE_M and err_deg <= REACH_TOLERANCE_DEG
-        ),
+        "goal_reached": reached,
+        "stalled": bool(result.stalled),
+        "stall_time_s": result.stall_time_s,
+        "stall_reason": result.stall_reason,
         "time_to_reach_s": None if reach is None else round(reach, 4),
         "steps": len(result.footsteps),
         "footsteps": result.footsteps,
         "zmp_tracking_rms_m": round(zmp_tracking_rms(result.trace), 6),
+        # the capture point at touchdown: distance to the landed sole's centre, and outside both soles
+        "touchdown_cp_error_max_m": round(float(cp.max()), 6) if cp.size else None,
+        "touchdown_cp_error_rms_m": round(float(np.sqrt(np.mean(cp * cp))), 6) if cp.size else None,
+        "touchdown_cp_outside_max_m": round(float(outside.max()), 6) if outside.size else None,
         "timing_us": stages,
         "sim_time_s": round(result.sim_time_s, 6),
         "wall_time_s": round(result.wall_time_s, 4),

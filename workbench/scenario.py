@@ -39,6 +39,9 @@ class Scenario:
     pushes: tuple[Push, ...] = ()
     description: str = ""
     stop_when_settled: float = 0.0  # [s] end once stood still at the last goal this long; 0: never
+    stall_time: float = (
+        3.0  # [s] end as stalled after this long without a touchdown away from the goal; 0: never
+    )
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_times", [g.t for g in self.goals])
@@ -60,7 +63,7 @@ class Scenario:
         return self.goals[-1]
 
 
-SCENARIO_KEYS = ("name", "description", "duration", "goals", "pushes", "stop_when_settled")
+SCENARIO_KEYS = ("name", "description", "duration", "goals", "pushes", "stop_when_settled", "stall_time")
 GOAL_KEYS = ("t", "x", "y", "yaw")
 PUSH_KEYS = ("t", "impulse", "duration")
 
@@ -142,7 +145,8 @@ def parse_scenario(data: Mapping[str, Any]) -> Scenario:
         pushes.append(Push(t, (jx, jy), push_duration))
     pushes.sort(key=lambda p: p.t)
     settle = _number(data.get("stop_when_settled", 0.0), "scenario.stop_when_settled", nonnegative=True)
-    return Scenario(name, duration, tuple(goals), tuple(pushes), description, settle)
+    stall = _number(data.get("stall_time", 3.0), "scenario.stall_time", nonnegative=True)
+    return Scenario(name, duration, tuple(goals), tuple(pushes), description, settle, stall)
 
 
 def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
@@ -156,4 +160,5 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
         ],
         "pushes": [{"t": p.t, "impulse": list(p.impulse), "duration": p.duration} for p in scenario.pushes],
         "stop_when_settled": scenario.stop_when_settled,
+        "stall_time": scenario.stall_time,
     }

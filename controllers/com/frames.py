@@ -15,7 +15,7 @@ feet is off by the support foot's slip once commanded in the IK's world.
   the ground, from their measured onto their placed poses (the mean over those feet), for
   the feedback scheme (:class:`~controllers.com.reference.ComReference`) to read;
 - :meth:`TwoWorlds.to_measured`: a point of the IK's world (the commanded ZMP) back in the
-  measured world, to first order in the offset;
+  measured world (the exact inverse of the map);
 - :meth:`TwoWorlds.target_to_commanded`: a footstep target of the measured world,
   commanded at ``T_placed T_measured^-1 T_target`` of the support foot, so that it lands
   where it was asked relative to the foot it steps from; the map is kept until
@@ -151,12 +151,20 @@ class TwoWorlds:
         return m
 
     def to_measured(self, obs: Observation, point: tuple[float, float]) -> tuple[float, float]:
-        """A point of the IK's world back in the measured world (first order in the offset).
+        """A point of the IK's world back in the measured world: the inverse of :meth:`to_commanded`.
 
-        Uses the stance feet of the last :meth:`measured_state`.
+        :meth:`to_commanded` is the affine map ``p -> A p + b``, ``A`` the mean of the stance
+        feet's rotations (a rotation scaled by the cosine of half their difference), so the
+        inverse is exact. Uses the stance feet of the last :meth:`measured_state`.
         """
-        fx, fy = self.to_commanded(obs, point[0], point[1])
-        return 2.0 * point[0] - fx, 2.0 * point[1] - fy
+        bx, by = self.to_commanded(obs, 0.0, 0.0)
+        ax, ay = self.to_commanded(obs, 1.0, 0.0)
+        a, c = ax - bx, ay - by  # first column of A = (a, c); A = [[a, -c], [c, a]]
+        det = a * a + c * c
+        if det < 1e-12:  # the stance feet turned by opposite half turns: no inverse
+            return point
+        qx, qy = point[0] - bx, point[1] - by
+        return (a * qx + c * qy) / det, (-c * qx + a * qy) / det
 
     def target_to_commanded(self, obs: Observation, support: Foot, target: Pose2) -> Pose2:
         """A target of the measured world moved with ``support`` from its measured to its placed pose.

@@ -230,7 +230,10 @@ def preview_gains(
     try:
         P = scipy.linalg.solve_discrete_are(A_aug, B_aug, Q, R)
     except (np.linalg.LinAlgError, ValueError) as exc:
-        raise ParameterError(f"preview gains: the Riccati equation has no solution ({exc})") from None
+        raise ParameterError(
+            f"preview gains: the Riccati equation has no solution for preview_period = {period} s, "
+            f"weight_zmp = {weight_zmp}, weight_state = {weight_state}, weight_jerk = {weight_jerk} ({exc})"
+        ) from None
     K = np.linalg.inv(R + B_aug.T @ P @ B_aug) @ B_aug.T  # (1, 4)
     G_I = float((K @ P @ I_aug)[0, 0])
     G_x = (K @ P @ F_aug).ravel()
@@ -287,6 +290,13 @@ class PreviewParams(TwoWorldsParams):
     liftoff_margin: float = param(
         0.0, "m", "lift-off once the commanded ZMP is this far inside the support sole", ge=0.0
     )
+    max_liftoff_wait: float = param(
+        1.0,
+        "s",
+        "lift-off is forced once a step has waited this long past its initial double support (the "
+        "commanded ZMP may never enter the support sole)",
+        gt=0.0,
+    )
     max_predicted_steps: int = param(
         4, "-", "footsteps asked of the footstep stage past the current touchdown, at most", ge=0
     )
@@ -333,7 +343,7 @@ class PreviewControl(ComStage):
         if self._every < 1 or abs(ratio - self._every) > 1e-6:
             raise ParameterError(
                 f"preview_period = {params.preview_period} s must be a whole multiple of the "
-                f"control cycle {dt} s"
+                f"control cycle plant.dt = {dt} s"
             )
         self.zeta = robot.zeta
         self.gains = preview_gains(
@@ -387,6 +397,7 @@ class PreviewControl(ComStage):
         self._planned_target: Pose2 | None = None
         self.steps = 0
         self.liftoffs_postponed = 0
+        self.liftoffs_forced = 0
         self.saturated_cycles = 0
         self.replans = 0
         self.predictions = 0
@@ -404,6 +415,7 @@ class PreviewControl(ComStage):
         return {
             "touchdowns": self.steps,
             "liftoffs_postponed": self.liftoffs_postponed,
+            "liftoffs_forced": self.liftoffs_forced,
             "zmp_saturated_cycles": self.saturated_cycles,
             "zmp_reference_replans": self.replans,
             "footstep_predictions": self.predictions,
@@ -643,7 +655,10 @@ class PreviewControl(ComStage):
         sole = self._sole
         if self._mode == _DOUBLE and t >= self._t_start + self._ds - 1e-9:
             support = ground[self._swing.other]
-            if in_sole(support, sole, zx, zy, self.params.liftoff_margin):
+            if t - (self._t_start + self._ds) >= self.params.max_liftoff_wait - 1e-9:
+                self.liftoffs_forced += 1
+                self._liftoff(obs, t)
+            elif in_sole(support, sole, zx, zy, self.params.liftoff_margin):
                 self._liftoff(obs, t)
             else:  # wait one more cycle, keeping the swing duration
                 if not self._postponed:

@@ -108,6 +108,13 @@ class ZmpSteppingParams(TwoWorldsParams):
         ge=0.0,
         le=1.0,
     )
+    max_liftoff_wait: float = param(
+        1.0,
+        "s",
+        "lift-off is forced once a step has been postponed this long past its nominal lift-off "
+        "(a capture point the saturated ZMP cannot move any more needs the step)",
+        gt=0.0,
+    )
     momentum_filter_time: float = param(0.015, "s", "time constant of the low-pass filter on dL/dt", gt=0.0)
     momentum_limit: float = param(0.03, "m", "bound on each component of the compensated offset", gt=0.0)
 
@@ -225,6 +232,8 @@ class ZmpStepping(ComStage):
         self._target: Pose2 | None = None
         self.steps = 0
         self.postponed = 0
+        self.forced_liftoffs = 0
+        self._t_step = 0.0
         self.saturated_cycles = 0
 
     def reset(self, obs: Observation) -> None:
@@ -238,6 +247,7 @@ class ZmpStepping(ComStage):
         return {
             "touchdowns": self.steps,
             "touchdowns_postponed": self.postponed,
+            "liftoffs_forced": self.forced_liftoffs,
             "zmp_saturated_cycles": self.saturated_cycles,
         }
 
@@ -316,11 +326,16 @@ class ZmpStepping(ComStage):
             sx, sy = self.sole_centre(target_ik)
             if self._t_touchdown is None:
                 self._t_touchdown = t + params.step_time
+                self._t_step = t
             if swing is None:
                 remaining = max(self._t_touchdown - t, self._floor)
                 zx = zmp_law(xi_x, px, sx, zeta, remaining) + dx
                 zy = zmp_law(xi_y, py, sy, zeta, remaining) + dy
-                if in_sole(T_world_support, sole, zx, zy, params.liftoff_margin):
+                waited = t - self._t_step - (params.step_time - params.min_swing_time)
+                if waited >= params.max_liftoff_wait:
+                    self.forced_liftoffs += 1
+                    swing = self._liftoff(plan.swing, obs, t)
+                elif in_sole(T_world_support, sole, zx, zy, params.liftoff_margin):
                     swing = self._liftoff(plan.swing, obs, t)
                 elif self._t_touchdown - t < params.min_swing_time:
                     self._t_touchdown = t + params.min_swing_time

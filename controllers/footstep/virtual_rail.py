@@ -245,9 +245,12 @@ class VirtualRail(FootstepStage):
         self.region = StepRegion(polygon, yaw_range)
         canonical = (0.0, 2.0 * self.w)
         if not (self.region.contains(*canonical) and yaw_range[0] <= 0.0 <= yaw_range[1]):
+            region = "region" if params.region is not None else "region (the robot's)"
+            region_yaw = "region_yaw" if params.region_yaw is not None else "region_yaw (the robot's)"
             raise ParameterError(
-                f"region {self.region.polygon}: must contain the canonical stance "
-                f"(0, 2w) = (0, {2.0 * self.w:g}) m with yaw 0"
+                f"{region} {self.region.polygon} m and {region_yaw} "
+                f"[{math.degrees(yaw_range[0]):g}, {math.degrees(yaw_range[1]):g}] deg: must contain the "
+                f"canonical stance (0, 2w) = (0, {2.0 * self.w:g}) m with yaw 0 (w = rail_half_width)"
             )
         self._unit = np.linspace(0.0, 1.0, params.samples)
         sole = robot.sole

@@ -355,10 +355,15 @@ class HerdtMpcParams(FeedbackParams):
                 f"freeze_time = {self.freeze_time} s must be < "
                 f"single_support_time = {self.single_support_time} s"
             )
-        if self.start_tolerance < self.stop_tolerance or self.start_tolerance_yaw < self.stop_tolerance_yaw:
+        if self.start_tolerance < self.stop_tolerance:
             raise ParameterError(
-                f"start_tolerance ({self.start_tolerance} m, {self.start_tolerance_yaw} deg) must be >= "
-                f"stop_tolerance ({self.stop_tolerance} m, {self.stop_tolerance_yaw} deg)"
+                f"start_tolerance = {self.start_tolerance} m must be >= "
+                f"stop_tolerance = {self.stop_tolerance} m"
+            )
+        if self.start_tolerance_yaw < self.stop_tolerance_yaw:
+            raise ParameterError(
+                f"start_tolerance_yaw = {self.start_tolerance_yaw} deg must be >= "
+                f"stop_tolerance_yaw = {self.stop_tolerance_yaw} deg"
             )
         if self.step_yaw_range is not None and not self.step_yaw_range[0] <= 0.0 <= self.step_yaw_range[1]:
             raise ParameterError(f"step_yaw_range = {self.step_yaw_range}: must contain 0 deg")
@@ -1046,7 +1051,9 @@ class HerdtMpc(LocomotionStage):
             value = getattr(p, name)
             count = int(round(value / dt))
             if count < 1:
-                raise ParameterError(f"locomotion.{name} = {value} s: must be at least one cycle ({dt} s)")
+                raise ParameterError(
+                    f"locomotion.{name} = {value} s: must be at least one control cycle (plant.dt = {dt} s)"
+                )
             cycles[name] = count
         self.k_T = cycles["sampling_period"]
         self.k_ss = cycles["single_support_time"]

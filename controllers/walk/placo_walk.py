@@ -143,6 +143,12 @@ class PlacoWalk(LocomotionStage):
         super().__init__(params, robot, dt)
         if robot.urdf is None:
             raise ControllerError(f"placo-walk needs a URDF; robot {robot.name!r} has none")
+        half = 0.5 * min(robot.sole.length, robot.sole.width)
+        if not params.zmp_margin < half:
+            raise ParameterError(
+                f"zmp_margin = {params.zmp_margin} m: leaves nothing of the {robot.sole.length} x "
+                f"{robot.sole.width} m sole (must be < {half:g} m)"
+            )
         with silenced_fds():
             self.model = placo.HumanoidRobot(str(robot.urdf))
         self.parameters = self._humanoid_parameters()
@@ -264,7 +270,10 @@ class PlacoWalk(LocomotionStage):
             )
             ref = self.reference
             com = np.array([ref.x, ref.y, self.robot.com_height])
-            self.trajectory = self.wpg.plan(supports, com, t)
+            try:
+                self.trajectory = self.wpg.plan(supports, com, t)
+            except RuntimeError as exc:  # PlaCo's QP found no trajectory for these settings
+                raise ControllerError(f"placo-walk: PlaCo could not plan at t = {t:.3f} s ({exc})") from None
         self.counts["placo_plans"] += 1
         self._new_trajectory(t)
 
@@ -288,8 +297,13 @@ class PlacoWalk(LocomotionStage):
     def _replan(self, goal: Pose2, t: float) -> bool:
         self._configure(goal)
         with silenced_fds():
-            supports = self.wpg.replan_supports(self.planner, self.trajectory, t, self._t_last_plan)
-            trajectory = self.wpg.replan(supports, self.trajectory, t)
+            try:
+                supports = self.wpg.replan_supports(self.planner, self.trajectory, t, self._t_last_plan)
+                trajectory = self.wpg.replan(supports, self.trajectory, t)
+            except RuntimeError as exc:
+                raise ControllerError(
+                    f"placo-walk: PlaCo could not re-plan at t = {t:.3f} s ({exc})"
+                ) from None
         if not trajectory.replan_success:
             self.counts["placo_replan_failed"] += 1
         self.trajectory = trajectory

@@ -25,7 +25,16 @@ def test_run_writes_summary_trace_and_plots(tmp_path, capsys):
     assert summary["scenario"] == "paper_b" and summary["plant"] == "lipm"
     for stage in ("footstep", "com", "locomotion", "plant", "cycle"):
         assert set(summary["timing_us"][stage]) == {"median", "p99", "max"}
-    assert set(summary["footsteps"][0]) == {"t_s", "foot", "x_m", "y_m", "yaw_deg"}
+    assert set(summary["footsteps"][0]) == {
+        "t_s",
+        "foot",
+        "x_m",
+        "y_m",
+        "yaw_deg",
+        "cp_error_m",
+        "cp_outside_m",
+    }
+    assert summary["outcome"] == "reached" and summary["touchdown_cp_error_max_m"] < 1e-3
     header = (out / "trace.csv").read_text().splitlines()[0].split(",")
     for column in ("t", "com_x", "com_vx", "cp_x", "zmp_des_x", "zmp_x", "left_yaw", "right_x", "phase"):
         assert column in header
@@ -62,3 +71,36 @@ def test_console_script_output_is_clean(tmp_path, args):
     )
     assert proc.stderr == ""
     json.loads(proc.stdout)
+
+
+@pytest.mark.parametrize(
+    ("sets", "names"),
+    [
+        (["locomotion.kind=preview", "plant.dt=0.002"], ("preview_period", "plant.dt")),
+        (["locomotion.kind=rail-zmp-adaptive", "locomotion.region_yaw=[0.1, 0.2]"], ("region_yaw",)),
+        (["locomotion.kind=herdt-mpc", "locomotion.sampling_period=1e-9"], ("locomotion.sampling_period",)),
+    ],
+)
+def test_a_stage_refusing_its_parameters_exits_2_with_one_line(capsys, tmp_path, sets, names):
+    """An error raised while a stage is built is the one-line exit-2 error of a bad key, no traceback."""
+    args = ["run", "paper_a", "--set", "plant.kind=lipm", "--no-plots", "--out", str(tmp_path / "o")]
+    for assignment in sets:
+        args += ["--set", assignment]
+    code = main(args)
+    err = capsys.readouterr().err.strip()
+    assert code == 2, err
+    assert len(err.splitlines()) == 1 and err.startswith("workbench: error: locomotion")
+    assert all(name in err for name in names), err
+    assert "Traceback" not in err
+
+
+def test_console_script_refusal_has_no_traceback(tmp_path):
+    """The installed entry point prints the refusal of a stage as one line on stderr (exit 2)."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "workbench.cli", "run", "paper_a", "--set", "plant.kind=lipm",
+         "--set", "locomotion.kind=preview", "--set", "plant.dt=0.002", "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+    )  # fmt: skip
+    assert proc.returncode == 2
+    assert proc.stdout == "" and len(proc.stderr.strip().splitlines()) == 1, proc.stderr

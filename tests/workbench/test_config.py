@@ -79,7 +79,7 @@ def test_set_overrides_file(tmp_path):
         (["scenario.goals=[]"], "non-empty"),
         (["scenario.pushes=[{t=1,impulse=[1]}]"], "expected [x, y]"),
         (["scenario.pushes=[{t=1,impulse=[1,0],duration=0}]"], "must be > 0"),
-        (["plant.dt=-0.001"], "must be > 0"),
+        (["plant.dt=-0.001"], "must be >= 0.0001"),
         (["robot.com_height=-0.2"], "must be positive"),
         (["robot.height=0.5"], "valid keys: kind"),
         (["bogus.key=1"], "unknown section"),

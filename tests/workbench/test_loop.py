@@ -98,3 +98,74 @@ def test_run_stops_once_settled_at_the_last_goal():
     assert short["goal_reached"] and short["steps"] == full["steps"]
     assert short["sim_time_s"] == pytest.approx(full["time_to_reach_s"] + 0.5, abs=0.01)
     assert short["sim_time_s"] < 6.0
+
+
+class _NoProgress:
+    """A locomotion stage that never lands a step (``due``) or never starts one, standing still."""
+
+    summary = "test stage that makes no progress"
+
+    def __init__(self, due: bool):
+        self.due = due
+
+    def __call__(self, params, robot, dt):
+        from controllers.base import LocomotionStage
+        from controllers.types import Command, Foot, Phase
+
+        due = self.due
+
+        class Stand(LocomotionStage):
+            def step(self, obs, goal):
+                com = obs.p_world_com
+                return Command(
+                    Phase.DOUBLE, com, (0.0, 0.0, 0.0), (com[0], com[1]),
+                    obs.T_world_left, obs.T_world_right, swing=Foot.LEFT if due else None,
+                )  # fmt: skip
+
+        return Stand(params, robot, dt)
+
+
+@pytest.mark.parametrize(("due", "reason"), [(True, "touchdown_postponed"), (False, "no_step")])
+def test_a_run_without_progress_ends_stalled(monkeypatch, due, reason):
+    """No touchdown for scenario.stall_time away from the goal ends the run as stalled, with its reason."""
+    from controllers.base import NoParams
+    from controllers.registry import LOCOMOTION_STAGES
+
+    factory = _NoProgress(due)
+    factory.Params = NoParams
+    monkeypatch.setitem(LOCOMOTION_STAGES._entries, "test-no-progress", factory)
+    _, result, summary = run_lipm(
+        "locomotion.kind=test-no-progress", "scenario.duration=10", "scenario.stall_time=2.5",
+        goals_toml((0, 0.3, 0.0, 0.0)),
+    )  # fmt: skip
+    assert summary["outcome"] == "stalled" and summary["stalled"] and not summary["fell"]
+    assert summary["stall_reason"].startswith(reason) and "300 mm from the goal" in summary["stall_reason"]
+    assert summary["stall_time_s"] == pytest.approx(2.5, abs=2e-3)
+    assert result.sim_time_s < 2.6  # the run ends there
+    assert not summary["goal_reached"]
+
+
+def test_a_robot_at_its_goal_does_not_stall():
+    """Standing at the goal long after the last touchdown is not a stall."""
+    _, _, summary = run_lipm("scenario.duration=9", "scenario.stall_time=2", goals_toml((0, 0.1, 0.0, 0.0)))
+    assert summary["outcome"] == "reached"
+
+
+def test_touchdown_capture_point_error_is_recorded_per_step():
+    """Each footstep carries its capture-point error; the law (11) unsaturated lands it on the sole centre."""
+    _, result, summary = run_lipm(path=resolve_config("paper_a"))
+    from workbench.metrics import COL
+
+    errors = [f["cp_error_m"] for f in summary["footsteps"]]
+    assert len(errors) == summary["steps"] > 5
+    assert max(errors) < 1e-3 and summary["touchdown_cp_error_max_m"] == pytest.approx(max(errors), abs=1e-6)
+    column = result.trace[:, COL["touchdown_cp_error"]]
+    assert np.isfinite(column).sum() == summary["steps"]
+
+
+def test_a_late_change_misses_the_capture_point_target():
+    """A goal change 80 ms before a touchdown saturates the ZMP: the capture point misses the new sole."""
+    _, _, summary = run_lipm(
+        "scenario.duration=8", goals_toml((0, 0.25, 0.0, 0.0), (2.32, 0.25, -0.25, -90.0))
+    )
+    assert summary["touchdown_cp_error_max_m"] > 0.02

@@ -86,3 +86,18 @@ def test_preview_walks_papers_experiment_a():
     assert not summary["fell"], (summary["fall_reason"], summary["fall_time_s"])
     assert summary["goal_reached"], (summary["goal_error_m"], summary["goal_error_deg"])
     assert summary["zmp_tracking_rms_m"] < 0.025
+
+
+def test_goal_change_40_ms_before_touchdown_does_not_stall():
+    """A change 40 ms before a touchdown (the support foot spins) left rail-zmp waiting; it steps on."""
+    config = load_config(
+        None,
+        [
+            "scenario.duration=7.0",
+            "scenario.goals=[{t=0,x=0.25,y=0,yaw=0},{t=2.36,x=0.35,y=-0.15,yaw=-45}]",
+        ],
+    )
+    summary = summarize(simulate(config), config)
+    assert summary["outcome"] in ("walked", "reached"), (summary["outcome"], summary["outcome_reason"])
+    assert summary["steps"] >= 6
+    assert summary["stats"]["liftoffs_forced"] >= 1

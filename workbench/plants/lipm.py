@@ -14,6 +14,11 @@ Fall criterion (checked every cycle, the first one met ends the walk):
   ``leg_reach`` outside the support polygon. A ZMP inside the polygon cannot bring it back,
   and no step within the leg's reach of the support can land under it.
 - ``feet_overlap``: the soles intersect at touchdown.
+- ``capture_point_outside_at_touchdown`` (only with ``viability = "strict"``): at a
+  touchdown, the capture point lies outside the support polygon of both soles by more than
+  ``viability_margin``. Standing is then not recoverable with the ZMP in the new support
+  polygon; the default test lets the next step catch it, as long as it is within a leg
+  reach.
 """
 
 from __future__ import annotations
@@ -35,7 +40,20 @@ from workbench.plants.base import PLANTS, Plant
 class LipmParams:
     """Parameters of the reduced-model plant."""
 
-    dt: float = param(0.001, "s", "simulation step, equal to the control cycle", gt=0.0, le=0.05)
+    dt: float = param(0.001, "s", "simulation step, equal to the control cycle", ge=1e-4, le=0.05)
+    viability: str = param(
+        "reach",
+        "-",
+        "fall test: 'reach' (the capture point a leg reach outside the support polygon) or 'strict' "
+        "(also: the capture point outside both soles at a touchdown by more than viability_margin)",
+        choices=("reach", "strict"),
+    )
+    viability_margin: float = param(
+        0.005,
+        "m",
+        "strict viability: how far outside both soles the capture point may be at touchdown",
+        ge=0.0,
+    )
 
 
 @PLANTS.register("lipm")
@@ -105,6 +123,12 @@ class LipmPlant(Plant):
                 self.contact_left = self.contact_right = True
                 if polygons_overlap(sole_polygon(self.left, sole), sole_polygon(self.right, sole)):
                     self._fall(self.t, "feet_overlap")
+                elif self.params.viability == "strict":
+                    both = support_polygon(self.left, self.right, sole)
+                    zeta = self._lipm.zeta
+                    outside = distance_outside(both, self.x + self.vx / zeta, self.y + self.vy / zeta)
+                    if outside > self.params.viability_margin:
+                        self._fall(self.t, "capture_point_outside_at_touchdown")
         self._check_fall(poly)
         return self._observe()
 

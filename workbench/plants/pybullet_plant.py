@@ -54,7 +54,7 @@ with silenced_fds():
 class PybulletParams:
     """Parameters of the PyBullet plant."""
 
-    dt: float = param(0.001, "s", "simulation step, equal to the control cycle", gt=0.0, le=0.01)
+    dt: float = param(0.001, "s", "simulation step, equal to the control cycle", ge=1e-4, le=0.01)
     gui: bool = param(False, "-", "open PyBullet's window (DIRECT, headless, when false)")
     position_gain: float = param(0.3, "-", "PyBullet POSITION_CONTROL position gain", gt=0.0, le=1.0)
     velocity_gain: float = param(1.0, "-", "PyBullet POSITION_CONTROL velocity gain", ge=0.0, le=1.0)

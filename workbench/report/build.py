@@ -57,6 +57,7 @@ def _suites_table(data: ResultsData) -> tables.Table:
     for suite in data.suites:
         failed = sum(r["outcome"] in FAILED_OUTCOMES for r in suite.rows)
         fell = sum(r["outcome"] == "fell" for r in suite.rows)
+        stalled = sum(r["outcome"] == "stalled" for r in suite.rows)
         planned = suite.planned
         ids = set(suite.record.get("run_ids", []))
         left = "-" if planned is None else str(len(ids - {r["run_id"] for r in suite.rows}))
@@ -66,6 +67,7 @@ def _suites_table(data: ResultsData) -> tables.Table:
                 str(planned if planned is not None else "-"),
                 str(len(suite.rows)),
                 str(fell),
+                str(stalled),
                 str(failed),
                 left,
                 str(suite.superseded),
@@ -73,8 +75,8 @@ def _suites_table(data: ResultsData) -> tables.Table:
             )
         )
     return tables.Table(
-        "suites: runs planned, runs in the results file, falls, failures, runs left",
-        ("suite", "planned", "runs", "fell", "failed", "left", "superseded", "stacks"),
+        "suites: runs planned, runs in the results file, falls, stalls, failures, runs left",
+        ("suite", "planned", "runs", "fell", "stalled", "failed", "left", "superseded", "stacks"),
         tuple(rows),
         "planned and left: runs of the suite's last bench invocation; superseded: older rows of the same run "
         "(stack, plant, scenario, grid levels, seed) whose id changed with the code's defaults",
@@ -85,12 +87,12 @@ def _failure_reasons(suite: SuiteData) -> tables.Table | None:
     counts = collections.Counter(
         (r["stack"], r["plant"], r["outcome"], (r["reason"] or "")[:120])
         for r in suite.rows
-        if r["outcome"] in FAILED_OUTCOMES
+        if r["outcome"] in FAILED_OUTCOMES or r["outcome"] == "stalled"
     )
     if not counts:
         return None
     return tables.Table(
-        f"{suite.name}: failure reasons",
+        f"{suite.name}: failure and stall reasons",
         ("stack", "plant", "outcome", "reason", "runs"),
         tuple((*key, str(n)) for key, n in counts.most_common(20)),
     )

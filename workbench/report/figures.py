@@ -19,15 +19,19 @@ from workbench.report.tables import label
 from workbench.scenario import Goal
 from workbench.suites.results import read_json, read_trace_file, trace_path
 
-OUTCOME_CODES = {"reached": 0, "walked": 1, "fell": 2, "error": 3, "timeout": 3, "diverged": 3}
+OUTCOME_CODES = {
+    "reached": 0, "walked": 1, "stalled": 2, "fell": 3, "error": 4, "invalid": 4, "timeout": 4, "diverged": 4,
+}  # fmt: skip
 OUTCOME_COLORS = (
     "#2ca02c",
     "#ffcc33",
+    "#9467bd",
     "#d62728",
     "#000000",
     "#ffffff",
-)  # reached, walked, fell, failed, missing
-OUTCOME_NAMES = ("reached", "walked, not reached", "fell", "failed", "no run")
+)  # reached, walked, stalled, fell, failed, missing
+OUTCOME_NAMES = ("reached", "walked, not reached", "stalled", "fell", "failed", "no run")
+NO_RUN = len(OUTCOME_NAMES) - 1
 
 
 def _slug(text: str) -> str:
@@ -38,7 +42,7 @@ def trace_figures(folder: Path, suite: SuiteData, scenario: str, out: Path) -> l
     """Fig. 4-style x-y plot and desired-vs-measured ZMP plot per stack for ``scenario``."""
     figures = []
     for row in suite.rows:
-        if row["scenario"] != scenario or row["outcome"] in ("error", "timeout"):
+        if row["scenario"] != scenario or row["outcome"] in ("error", "invalid", "timeout"):
             continue
         trace = read_trace_file(folder, row["run_id"])
         sidecar = read_json(trace_path(folder, row["run_id"], "json"))
@@ -76,17 +80,17 @@ def success_map(suite: SuiteData, x_path: str, y_path: str, out: Path) -> Path |
     y_index = {y: i for i, y in enumerate(ys)}
     step = xs[1] - xs[0] if len(xs) > 1 else 1.0
     for ax, (stack, plant) in zip(axes[:, 0], pairs, strict=False):
-        grid = np.full((len(ys), len(xs)), 4, dtype=int)
+        grid = np.full((len(ys), len(xs)), NO_RUN, dtype=int)
         for r in rows:
             if (r["stack"], r["plant"]) == (stack, plant):
                 grid[y_index[r["params"][y_path]], x_index[float(r["params"][x_path])]] = OUTCOME_CODES.get(
-                    r["outcome"], 3
+                    r["outcome"], NO_RUN - 1
                 )
         ax.imshow(
             grid,
             cmap=cmap,
             vmin=0,
-            vmax=4,
+            vmax=NO_RUN,
             aspect="auto",
             interpolation="nearest",
             extent=(xs[0] - step / 2, xs[-1] + step / 2, len(ys) - 0.5, -0.5),
@@ -97,7 +101,7 @@ def success_map(suite: SuiteData, x_path: str, y_path: str, out: Path) -> Path |
         ax.set_xlabel(f"{x_path} [s]")
     handles = [Patch(color=c, label=n) for c, n in zip(OUTCOME_COLORS, OUTCOME_NAMES, strict=False)]
     handles[-1].set_edgecolor("0.5")
-    fig.legend(handles=handles, loc="lower center", ncol=5, fontsize=8, frameon=False)
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
     fig.tight_layout(rect=(0, 0.06, 1, 1))
     path = out / f"success-map-{_slug(suite.name)}.png"
     fig.savefig(path, dpi=110)

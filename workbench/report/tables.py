@@ -56,6 +56,22 @@ METRICS: dict[str, MetricSpec] = {
         MetricSpec("goal_error_m", "final goal error", "m", 1e-3, 0.5),
         MetricSpec("zmp_tracking_rms_m", "desired vs measured ZMP, RMS", "m", 1e-3, 0.05),
         MetricSpec("steps", "steps taken", "-", 1.0, 50.0),
+        MetricSpec(
+            "touchdown_cp_error_max_m",
+            "capture point at touchdown, largest miss of the landed sole's centre",
+            "m",
+            1e-3,
+            0.2,
+            "missing",
+        ),
+        MetricSpec(
+            "touchdown_cp_error_rms_m",
+            "capture point at touchdown, RMS miss of the landed sole's centre",
+            "m",
+            1e-3,
+            0.2,
+            "missing",
+        ),
         MetricSpec("cycle_median_us", "compute per cycle, median", "us", 1.0, None, "missing"),
         MetricSpec(
             "locomotion_median_us", "locomotion compute per cycle, median", "us", 1.0, None, "missing"
@@ -96,14 +112,20 @@ def success_table(suite: SuiteData) -> Table:
     criterion = suite.record.get("options", {}).get("success", "reached")
     rows = []
     for t in tally(suite.rows):
+        cp = "-" if t.cp_error_max_m is None else f"{1e3 * t.cp_error_max_m:.1f}"
         rows.append(
-            (t.stack, t.plant, str(t.runs), f"{100 * t.success_rate:.1f}%", str(t.fell), str(t.failed))
-        )
+            (
+                t.stack, t.plant, str(t.runs), f"{100 * t.success_rate:.1f}%", str(t.fell), str(t.stalled),
+                str(t.failed), cp,
+            )
+        )  # fmt: skip
     return Table(
         f"{suite.name}: success rate per stack (success = {criterion})",
-        ("stack", "plant", "runs", "success", "fell", "failed"),
+        ("stack", "plant", "runs", "success", "fell", "stalled", "failed", "cp error max [mm]"),
         tuple(rows),
-        "failed = the run raised, diverged (NaN) or exceeded its wall-clock limit",
+        "stalled = no touchdown for scenario.stall_time away from the goal; failed = the run raised, was "
+        "refused (invalid), diverged (NaN) or exceeded its wall-clock limit; cp error = the capture point's "
+        "distance to the landed sole's centre at a touchdown, the largest over the runs",
     )
 
 

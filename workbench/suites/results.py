@@ -34,8 +34,9 @@ RESULTS_NAME = "results.csv"
 COLUMNS = (
     "run_id", "suite", "stack", "plant", "ik", "robot", "scenario", "seed", "params",
     "outcome", "success", "reason",
-    "fell", "fall_time_s", "fall_reason", "goal_reached", "time_to_reach_s", "steps",
+    "fell", "fall_time_s", "fall_reason", "stall_time_s", "goal_reached", "time_to_reach_s", "steps",
     "goal_error_m", "goal_error_deg", "zmp_tracking_rms_m",
+    "touchdown_cp_error_max_m", "touchdown_cp_error_rms_m", "touchdown_cp_outside_max_m",
     "target_delay_s", "zmp_delay_s", "push_phase", "push_time_to_touchdown_s",
     "sim_time_s", "duration_s", "wall_time_s", "real_time_factor",
     "cycle_median_us", "locomotion_median_us",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import statistics
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -19,8 +20,10 @@ class Tally:
     runs: int
     successes: int
     fell: int
-    failed: int  # error, timeout, diverged
+    stalled: int
+    failed: int  # error, invalid, timeout, diverged
     median_wall_s: float | None
+    cp_error_max_m: float | None = None  # the largest capture-point error at touchdown
 
     @property
     def success_rate(self) -> float:
@@ -36,6 +39,12 @@ def tally(rows: Iterable[Mapping[str, Any]]) -> list[Tally]:
     out = []
     for (stack, plant), group in groups.items():
         walls = [r["wall_time_s"] for r in group if isinstance(r.get("wall_time_s"), (int, float))]
+        cps = [
+            r["touchdown_cp_error_max_m"]
+            for r in group
+            if isinstance(r.get("touchdown_cp_error_max_m"), (int, float))
+            and math.isfinite(r["touchdown_cp_error_max_m"])
+        ]
         out.append(
             Tally(
                 stack=stack,
@@ -43,8 +52,10 @@ def tally(rows: Iterable[Mapping[str, Any]]) -> list[Tally]:
                 runs=len(group),
                 successes=sum(bool(r["success"]) for r in group),
                 fell=sum(r["outcome"] == "fell" for r in group),
+                stalled=sum(r["outcome"] == "stalled" for r in group),
                 failed=sum(r["outcome"] in FAILED_OUTCOMES for r in group),
                 median_wall_s=statistics.median(walls) if walls else None,
+                cp_error_max_m=max(cps) if cps else None,
             )
         )
     return out

@@ -26,9 +26,9 @@ import numpy as np
 
 from workbench import __version__
 from workbench.config import RunConfig, build_config
+from workbench.errors import ConfigError
 from workbench.loop import RunResult, simulate
 from workbench.metrics import first_non_finite, push_context, responsiveness, summarize, timing_percentiles
-from workbench.scenario import Scenario
 from workbench.suites.suite import RunSpec
 
 
@@ -84,10 +84,7 @@ def _base_row(spec: RunSpec, config: RunConfig | None) -> dict[str, Any]:
 
 def _without_last_goal(config: RunConfig) -> RunConfig:
     scenario = config.scenario
-    reduced = Scenario(
-        scenario.name, scenario.duration, scenario.goals[:-1], scenario.pushes, scenario.description
-    )
-    return replace(config, scenario=reduced)
+    return replace(config, scenario=replace(scenario, goals=scenario.goals[:-1], stop_when_settled=0.0))
 
 
 def _simulate(config: RunConfig, deadline: float, limit: float) -> RunResult:
@@ -100,12 +97,6 @@ def _simulate(config: RunConfig, deadline: float, limit: float) -> RunResult:
     return simulate(config, progress=progress)
 
 
-def _outcome(summary: dict[str, Any]) -> str:
-    if summary["fell"]:
-        return "fell"
-    return "reached" if summary["goal_reached"] else "walked"
-
-
 def _run(spec: RunSpec, config: RunConfig, deadline: float) -> RunOutput:
     options = spec.options
     result = _simulate(config, deadline, options.timeout)
@@ -115,18 +106,22 @@ def _run(spec: RunSpec, config: RunConfig, deadline: float) -> RunOutput:
     if bad is not None:
         row.update(outcome="diverged", reason=f"non-finite {bad[1]} at t = {bad[0]:.3f} s")
     else:
-        row.update(outcome=_outcome(summary), reason=summary["fall_reason"] if summary["fell"] else "")
+        row.update(outcome=summary["outcome"], reason=summary["outcome_reason"])
     timing = summary["timing_us"]
     row.update(
         fell=summary["fell"],
         fall_time_s=summary["fall_time_s"],
         fall_reason=summary["fall_reason"],
+        stall_time_s=summary["stall_time_s"],
         goal_reached=summary["goal_reached"],
         time_to_reach_s=summary["time_to_reach_s"],
         steps=summary["steps"],
         goal_error_m=summary["goal_error_m"],
         goal_error_deg=summary["goal_error_deg"],
         zmp_tracking_rms_m=summary["zmp_tracking_rms_m"],
+        touchdown_cp_error_max_m=summary["touchdown_cp_error_max_m"],
+        touchdown_cp_error_rms_m=summary["touchdown_cp_error_rms_m"],
+        touchdown_cp_outside_max_m=summary["touchdown_cp_outside_max_m"],
         sim_time_s=summary["sim_time_s"],
         wall_time_s=summary["wall_time_s"],
         real_time_factor=summary["real_time_factor"],
@@ -177,13 +172,16 @@ def execute_run(spec: RunSpec) -> RunOutput:
     except RunTimeoutError as exc:
         row = {**_base_row(spec, config), "outcome": "timeout", "reason": str(exc)}
         output = RunOutput(row)
+    except ConfigError as exc:  # refused by a stage (a cross-field check): the one-line message
+        row = {**_base_row(spec, config), "outcome": "invalid", "reason": str(exc)}
+        output = RunOutput(row)
     except Exception as exc:  # a failing run is a row, never a crash of the suite
         frame = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
         where = f" ({os.path.basename(frame.filename)}:{frame.lineno})" if frame else ""
         row = {**_base_row(spec, config), "outcome": "error", "reason": f"{type(exc).__name__}: {exc}{where}"}
         output = RunOutput(row)
     row["success"] = _success(row.get("outcome"), spec.options.success)
-    if row.get("wall_time_s") is None or row["outcome"] in ("timeout", "error"):
+    if row.get("wall_time_s") is None or row["outcome"] in ("timeout", "error", "invalid"):
         row["wall_time_s"] = round(time.monotonic() - started, 4)
     row["finished_at"] = time.strftime("%Y-%m-%dT%H:%M:%S")
     return replace(output, row=row)
@@ -195,7 +193,7 @@ def _success(outcome: str | None, criterion: str) -> bool:
     return outcome == "reached"
 
 
-FAILED_OUTCOMES = ("error", "timeout", "diverged")
+FAILED_OUTCOMES = ("error", "invalid", "timeout", "diverged")
 
 
 def failure_row(spec: RunSpec, outcome: str, reason: str) -> dict[str, Any]:

@@ -197,3 +197,29 @@ def test_target_as_given_without_target_relative(mighty):
     landing, _, _, target, _ = _landing_with_slipped_support(mighty, False)
     assert landing.x == pytest.approx(target.x, abs=1e-9)
     assert landing.y == pytest.approx(target.y, abs=1e-9)
+
+
+def test_liftoff_is_forced_when_the_capture_point_cannot_be_moved(mighty):
+    """A capture point pinned at the edge of the support polygon gets its step after max_liftoff_wait."""
+    from controllers.types import Observation
+
+    dt, w = 0.001, mighty.rail_half_width
+    left, right = Pose2(0.0, w, 0.0), Pose2(0.0, -w, 0.0)
+    params = ZmpSteppingParams(max_liftoff_wait=0.5)
+    stage = ZmpStepping(params, mighty, dt)
+    # the measured COM at rest on the outer edge of the right sole: the law's ZMP never enters the
+    # support (left) sole, and the measured state does not move
+    obs = Observation(0.0, (0.0, -w - 0.036, 0.26), (0.0, 0.0, 0.0), left, right, 0.0, 0.0, True, True)
+    stage.reset(obs)
+    plan = FootstepPlan(Foot.RIGHT, Pose2(0.05, -w, 0.0), 0.5)
+    t_liftoff = None
+    for k in range(3000):
+        obs.t = k * dt
+        command = stage.step(obs, plan)
+        if stage.swing_latched is not None:
+            t_liftoff = obs.t
+            break
+    expected = params.step_time - params.min_swing_time + params.max_liftoff_wait
+    assert t_liftoff == pytest.approx(expected, abs=2 * dt)
+    assert stage.stats()["liftoffs_forced"] == 1 and stage.stats()["touchdowns_postponed"] > 100
+    assert command.phase.support is Foot.LEFT

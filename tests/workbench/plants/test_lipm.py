@@ -112,3 +112,27 @@ def test_applied_zmp_always_in_support_polygon(mighty, gx, gy, gyaw, jx, jy):
         if plant.fall.fell:
             break
     assert plant.fall.reason != "feet_overlap"
+
+
+@pytest.mark.parametrize(
+    ("viability", "speed", "fell"), [("reach", 0.6, False), ("strict", 0.6, True), ("strict", 0.1, False)]
+)
+def test_strict_viability_fails_a_touchdown_with_the_capture_point_outside_both_soles(
+    mighty, viability, speed, fell
+):
+    """With viability = strict a touchdown whose capture point is outside both soles is a fall."""
+    plant = LipmPlant(LipmParams(viability=viability, viability_margin=0.005), mighty, 0.001)
+    w = mighty.rail_half_width
+    obs = plant.reset(Pose2(0.0, w, 0.0), Pose2(0.0, -w, 0.0))
+    plant.push((speed * mighty.mass, 0.0), 0.1)  # capture point moved forward by speed / zeta
+    left = Pose2(0.0, w, 0.0)
+    swing = Command(Phase.RIGHT_SUPPORT, obs.p_world_com, obs.v_world_com, obs.p_world_com[:2], left, left)
+    obs = plant.step(swing, None)
+    land = Command(
+        Phase.RIGHT_SUPPORT, obs.p_world_com, obs.v_world_com, obs.p_world_com[:2], left, obs.T_world_right,
+        touchdown=True,
+    )  # fmt: skip
+    plant.step(land, None)
+    assert plant.fall.fell is fell
+    if fell:
+        assert plant.fall.reason == "capture_point_outside_at_touchdown"

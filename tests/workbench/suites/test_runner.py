@@ -123,3 +123,21 @@ def test_small_suite_on_a_dask_cluster(tmp_path):
     rows = read_rows(tmp_path / "out")
     assert len(rows) == 3 and all(r["outcome"] in ("reached", "walked", "fell") for r in rows)
     assert all(r["worker"] and not r["worker"].endswith(f":{os.getpid()}") for r in rows)
+
+
+def test_grid_point_whose_stage_refuses_its_parameters_is_an_invalid_row(tmp_path):
+    """A grid level that a stage refuses when built gives an 'invalid' row with the message; the rest runs."""
+    path = write_suite(
+        tmp_path,
+        name="refused",
+        stack="preview",
+        grid='"plant.dt" = [0.001, 0.002]',
+    )
+    expansion = expand(load_suite(path))
+    result = run_suite(expansion, tmp_path / "refused", InProcess())
+    rows = {float(r["params"]["plant.dt"]): r for r in read_rows(tmp_path / "refused")}
+    assert result.progress.done == 2 and result.progress.failed == 1
+    assert rows[0.002]["outcome"] == "invalid" and not rows[0.002]["success"]
+    assert "preview_period" in rows[0.002]["reason"] and "plant.dt = 0.002" in rows[0.002]["reason"]
+    assert "Traceback" not in rows[0.002]["reason"] and "\n" not in rows[0.002]["reason"]
+    assert rows[0.001]["outcome"] in ("reached", "walked")
