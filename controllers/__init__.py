@@ -7,14 +7,15 @@ hint, when that dependency is missing.
 
 import importlib
 
+from controllers import stabilizer as _stabilizer  # noqa: F401 - registers
 from controllers.base import ComposedLocomotion, ComStage, FootstepStage, IkStage, LocomotionStage
 from controllers.com import zmp_stepping as _zmp_stepping  # noqa: F401 - registers
 from controllers.footstep import virtual_rail as _virtual_rail  # noqa: F401 - registers
 from controllers.ik import none as _ik_none  # noqa: F401 - registers
 from controllers.params import ControllerError, ParameterError
-from controllers.registry import COM_STAGES, FOOTSTEP_STAGES, IK_STAGES, LOCOMOTION_STAGES
+from controllers.registry import COM_STAGES, FOOTSTEP_STAGES, IK_STAGES, LOCOMOTION_STAGES, STABILIZERS
 from controllers.stacks import STACKS, build_locomotion, locomotion_names
-from controllers.types import Command, Foot, FootstepPlan, Observation, Phase, Pose2
+from controllers.types import Command, ComState, Foot, FootstepPlan, Observation, Phase, Pose2, SteppingView
 
 # (module, registry, name, dependency hint): modules whose dependencies are optional
 OPTIONAL_MODULES = (
@@ -43,9 +44,11 @@ __all__ = [
     "FOOTSTEP_STAGES",
     "IK_STAGES",
     "LOCOMOTION_STAGES",
+    "STABILIZERS",
     "STACKS",
     "Command",
     "ComStage",
+    "ComState",
     "ComposedLocomotion",
     "ControllerError",
     "Foot",
@@ -57,6 +60,7 @@ __all__ = [
     "ParameterError",
     "Phase",
     "Pose2",
+    "SteppingView",
     "build_locomotion",
     "locomotion_names",
 ]

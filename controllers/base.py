@@ -18,7 +18,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from controllers.types import Command, Foot, FootstepPlan, Observation, Pose2
+from controllers.types import Command, ComState, Foot, FootstepPlan, Observation, Pose2, SteppingView
 from robots import RobotDescription
 
 
@@ -89,26 +89,15 @@ class PlacedFeet:
 class FootstepStage(Stage):
     """Discrete stage: which foot steps next, and where."""
 
-    # the COM stage it is composed with (set by ComposedLocomotion), for its COM state
-    com_stage: ComStage | None = None
-
     @abstractmethod
-    def plan(
-        self,
-        obs: Observation,
-        goal: Pose2,
-        swing_latched: Foot | None,
-        time_to_touchdown: float | None,
-    ) -> FootstepPlan:
+    def plan(self, obs: Observation, goal: Pose2, view: SteppingView) -> FootstepPlan:
         """Decide the next footstep.
 
         Args:
             obs: current observation.
             goal: goal body configuration.
-            swing_latched: the foot in the air, which must stay the swing foot.
-            time_to_touchdown: time left in the current step [s] as the COM stage reported it
-                at the end of the last cycle (this cycle's motion has one cycle less), None
-                when none is due.
+            view: what the COM stage tells of its step (the latched swing foot, the time to
+                touchdown, its capture point and swing-foot state), by value.
         """
 
     def predict(self, T_world_left: Pose2, T_world_right: Pose2) -> FootstepPlan | None:
@@ -128,34 +117,20 @@ class ComStage(Stage):
     lookahead: FootstepStage | None = None
 
     @abstractmethod
-    def step(self, obs: Observation, plan: FootstepPlan) -> Command:
-        """Command for this cycle, given the footstep plan."""
+    def step(self, obs: Observation, plan: FootstepPlan, com: ComState | None = None) -> Command:
+        """Command for this cycle, given the footstep plan and the COM state to plan from (None: measured)."""
 
-    @property
     @abstractmethod
-    def swing_latched(self) -> Foot | None:
-        """The foot currently in the air, if any."""
-
-    @property
-    @abstractmethod
-    def time_to_touchdown(self) -> float | None:
-        """Time left in the current step [s], None when no step is under way."""
-
-    def capture_point(self) -> tuple[float, float] | None:
-        """Capture point of the stage's own COM state [m], None if it keeps none."""
-        return None
-
-    def swing_state(self) -> tuple[Pose2, tuple[float, float, float]] | None:
-        """Commanded pose and rates (x, y [m/s], yaw [rad/s]) of the foot in the air, if any."""
-        return None
+    def view(self, com: ComState | None) -> SteppingView:
+        """What the footstep stage reads this cycle, before :meth:`step` (``com``: the planning state)."""
 
 
 class LocomotionStage(Stage):
-    """Observation and goal in, command out, every cycle."""
+    """Observation, goal and the stabilizer's COM state in, command out, every cycle."""
 
     @abstractmethod
-    def step(self, obs: Observation, goal: Pose2) -> Command:
-        """Command for this cycle."""
+    def step(self, obs: Observation, goal: Pose2, com: ComState | None = None) -> Command:
+        """Command for this cycle, planned from ``com`` (the IK's world; None: the measured state)."""
 
 
 class ComposedLocomotion(LocomotionStage):
@@ -166,7 +141,6 @@ class ComposedLocomotion(LocomotionStage):
         self.footstep = footstep
         self.com = com
         com.lookahead = footstep
-        footstep.com_stage = com
         self.name = name
         self.sub_timings_ns = {"footstep": 0, "com": 0}
 
@@ -174,12 +148,14 @@ class ComposedLocomotion(LocomotionStage):
         self.footstep.reset(obs)
         self.com.reset(obs)
 
-    def step(self, obs: Observation, goal: Pose2) -> Command:
+    def step(self, obs: Observation, goal: Pose2, com: ComState | None = None) -> Command:
+        if com is None:
+            com = ComState.measured_from(obs)
         clock = time.perf_counter_ns
         t0 = clock()
-        plan = self.footstep.plan(obs, goal, self.com.swing_latched, self.com.time_to_touchdown)
+        plan = self.footstep.plan(obs, goal, self.com.view(com))
         t1 = clock()
-        command = self.com.step(obs, plan)
+        command = self.com.step(obs, plan, com)
         t2 = clock()
         timings = self.sub_timings_ns
         timings["footstep"] = t1 - t0

@@ -24,6 +24,28 @@ class ParameterError(ControllerError, ValueError):
     """A parameter is missing, unknown, of the wrong type or out of range."""
 
 
+ANGLE_UNITS = ("deg", "deg/s", "deg/s^2")
+"""Units of angle fields: given in degrees, held in radians (converted once, when built)."""
+
+
+def to_radians(value: Any) -> Any:
+    """Degrees to radians, element-wise through tuples; None stays None."""
+    if value is None or isinstance(value, bool):
+        return value
+    if isinstance(value, tuple):
+        return tuple(to_radians(v) for v in value)
+    return math.radians(value)
+
+
+def to_degrees(value: Any) -> Any:
+    """Radians to degrees, element-wise through tuples; None stays None."""
+    if value is None or isinstance(value, bool):
+        return value
+    if isinstance(value, tuple):
+        return tuple(to_degrees(v) for v in value)
+    return round(math.degrees(value), 9)
+
+
 def param(
     default: Any,
     unit: str,
@@ -34,8 +56,14 @@ def param(
     le: float | None = None,
     choices: tuple[str, ...] | None = None,
 ) -> Any:
-    """Declare a parameter field with its unit ("-" when none), doc and valid range."""
+    """Declare a parameter field with its unit ("-" when none), doc and valid range.
+
+    A field whose unit is an angle (:data:`ANGLE_UNITS`) takes its default and bounds in
+    degrees, as a user gives them, and holds radians: :func:`build_params` converts.
+    """
     metadata = {"unit": unit, "doc": doc, "gt": gt, "ge": ge, "le": le, "choices": choices}
+    if unit in ANGLE_UNITS:
+        default = to_radians(default)
     return dataclasses.field(default=default, metadata=metadata)
 
 
@@ -148,8 +176,8 @@ def build_params(cls: type[T], data: Mapping[str, Any], section: str) -> T:
         f, tp = fields[key]
         where = f"{section}.{key}"
         value = coerce(value, tp, where)
-        check_range(value, f, where)
-        values[key] = value
+        check_range(value, f, where)  # in the user's unit (degrees for an angle)
+        values[key] = to_radians(value) if f.metadata.get("unit") in ANGLE_UNITS else value
     try:
         return cls(**values)
     except ParameterError as exc:
@@ -161,5 +189,7 @@ def describe_params(cls: type) -> list[tuple[str, str, str, str]]:
     rows = []
     for name, (f, _tp) in param_fields(cls).items():
         default = f.default if f.default is not dataclasses.MISSING else "(required)"
+        if f.metadata.get("unit") in ANGLE_UNITS and default != "(required)":
+            default = to_degrees(default)
         rows.append((name, repr(default), f.metadata.get("unit", ""), f.metadata.get("doc", "")))
     return rows

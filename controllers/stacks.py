@@ -13,7 +13,14 @@ from typing import Any
 
 from controllers.base import ComposedLocomotion, LocomotionStage
 from controllers.params import ParameterError, build_params, param_fields
-from controllers.registry import COM_STAGES, FOOTSTEP_STAGES, LOCOMOTION_STAGES, Registry, UnknownKindError
+from controllers.registry import (
+    COM_STAGES,
+    FOOTSTEP_STAGES,
+    LOCOMOTION_STAGES,
+    STABILIZERS,
+    Registry,
+    UnknownKindError,
+)
 from robots import RobotDescription
 
 
@@ -25,16 +32,16 @@ class StackPreset:
     footstep: str
     com: str
     summary: str
-    settings: Mapping[str, Any] = field(default_factory=dict)  # defaults the preset sets
+    settings: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)  # stage kind -> defaults
 
 
 STACKS: Registry[StackPreset] = Registry("stack")
 
 
 def register_stack(
-    name: str, footstep: str, com: str, summary: str, settings: Mapping[str, Any] | None = None
+    name: str, footstep: str, com: str, summary: str, settings: Mapping[str, Mapping[str, Any]] | None = None
 ) -> None:
-    """Register a stack preset under ``name``; ``settings`` are defaults the user may override."""
+    """Register a stack preset under ``name``; ``settings`` (stage kind -> key -> value) are defaults."""
     STACKS.add(name, StackPreset(name, footstep, com, summary, dict(settings or {})))
 
 
@@ -47,11 +54,8 @@ register_stack(
     "virtual-rail",
     "zmp-stepping",
     "rail-zmp with the time-aware allowable region (the paper's proposed extension)",
-    # the target stops moving 20 ms before touchdown: the swing foot's reach is then
-    # +-0.7 mm, and corrections only chase the capture point's last tracking errors (on
-    # pybullet, paper_a: 182 corrected cycles, ZMP RMS 19.5 mm; frozen: none, 9.6 mm).
-    # 30 ms cost one fall in goal-change on pybullet (backwards, changed at 2.38 s)
-    {"time_aware": True, "freeze_time": 0.02},
+    # the target stops moving 20 ms before touchdown (docs/design/time-aware-region.md)
+    {"virtual-rail": {"time_aware": True, "freeze_time": 0.02}},
 )
 
 # keys of [locomotion] that swap the halves of a composed stack
@@ -63,67 +67,126 @@ def locomotion_names() -> list[str]:
     return STACKS.names() + LOCOMOTION_STAGES.names()
 
 
-def locomotion_params(kind: str, settings: Mapping[str, Any]) -> dict[str, type]:
-    """Parameter classes that a locomotion kind takes, by stage role.
+def stage_kinds(kind: str, table: Mapping[str, Any]) -> dict[str, str]:
+    """The stage kind of each role of ``locomotion.kind = kind`` (``footstep``/``com`` swaps applied).
 
     Raises:
         UnknownKindError: ``kind`` (or a swapped stage) is not registered.
     """
     if kind in STACKS:
         preset = STACKS.get(kind)
-        footstep = settings.get("footstep", preset.footstep)
-        com = settings.get("com", preset.com)
-        for role, name, registry in (("footstep", footstep, FOOTSTEP_STAGES), ("com", com, COM_STAGES)):
+        kinds = {}
+        for role, default, registry in (
+            ("footstep", preset.footstep, FOOTSTEP_STAGES), ("com", preset.com, COM_STAGES)
+        ):  # fmt: skip
+            name = table.get(role, default)
             if not isinstance(name, str):
                 raise ParameterError(f"locomotion.{role} = {name!r}: expected a stage name")
             try:
                 registry.get(name)
             except UnknownKindError as exc:
                 raise UnknownKindError(f"locomotion.{role}: {exc}") from None
-        return {"footstep": FOOTSTEP_STAGES.get(footstep).Params, "com": COM_STAGES.get(com).Params}
+            kinds[role] = name
+        return kinds
     if kind in LOCOMOTION_STAGES:
-        return {"locomotion": LOCOMOTION_STAGES.get(kind).Params}
+        LOCOMOTION_STAGES.get(kind)
+        return {"locomotion": kind}
     unavailable = {**STACKS.unavailable(), **LOCOMOTION_STAGES.unavailable()}
     if kind in unavailable:
         raise UnknownKindError(f"locomotion stage {kind!r} is unavailable: {unavailable[kind]}")
     raise UnknownKindError(f"unknown locomotion.kind {kind!r}; valid: {', '.join(locomotion_names())}")
 
 
-def split_settings(kind: str, settings: Mapping[str, Any], section: str = "locomotion") -> dict[str, Any]:
-    """Validate flat ``settings`` of a locomotion kind into parameter instances by role.
+def stage_class(role: str, stage: str) -> type:
+    """The class registered for ``stage`` in the registry of ``role``."""
+    registry = {"footstep": FOOTSTEP_STAGES, "com": COM_STAGES}.get(role, LOCOMOTION_STAGES)
+    return registry.get(stage)
 
-    In a composed stack a key goes to every stage that declares it; ``footstep`` and
-    ``com`` name the stages. A key no stage declares is an error listing the valid keys.
+
+def locomotion_params(kind: str, table: Mapping[str, Any]) -> dict[str, type]:
+    """Parameter classes that a locomotion kind takes, by stage role."""
+    return {role: stage_class(role, stage).Params for role, stage in stage_kinds(kind, table).items()}
+
+
+def stage_tables(
+    kind: str, table: Mapping[str, Any], section: str = "locomotion"
+) -> dict[str, dict[str, Any]]:
+    """The settings of each role from a ``[locomotion]`` table, not yet validated.
+
+    The stack's preset comes first, then the table: a sub-table named after a stage kind
+    (``[locomotion.virtual-rail]``) goes to that stage, and a flat key to the one stage that
+    declares it; a flat key that two stages declare is an error naming both, as is a key that
+    none declares, or a sub-table of a stage that is not part of the run.
     """
-    if kind in STACKS:
-        settings = {**STACKS.get(kind).settings, **settings}
-    classes = locomotion_params(kind, settings)
-    fields = {role: param_fields(cls) for role, cls in classes.items()}
+    kinds = stage_kinds(kind, table)
+    fields = {role: param_fields(stage_class(role, stage).Params) for role, stage in kinds.items()}
+    by_kind = {stage: role for role, stage in kinds.items()}
+    per_role: dict[str, dict[str, Any]] = {role: {} for role in kinds}
+    preset = STACKS.get(kind).settings if kind in STACKS else {}
+    for stage, settings in preset.items():
+        if stage in by_kind:
+            per_role[by_kind[stage]].update(settings)
     stage_keys = STAGE_KEYS if kind in STACKS else ()
-    valid = sorted({name for f in fields.values() for name in f} | set(stage_keys))
-    per_role: dict[str, dict[str, Any]] = {role: {} for role in classes}
-    for key, value in settings.items():
-        if key in stage_keys:
+    flat: dict[str, Any] = {}
+    for key, value in table.items():
+        if key == "kind" or key in stage_keys:
             continue
+        if isinstance(value, Mapping):
+            if key not in by_kind:
+                stages = ", ".join(kinds.values())
+                raise ParameterError(
+                    f"{section}.{key}: not a stage of locomotion.kind {kind!r} (its stages: {stages})"
+                )
+            per_role[by_kind[key]].update(value)
+        else:
+            flat[key] = value
+    for key, value in flat.items():
         roles = [role for role, f in fields.items() if key in f]
         if not roles:
+            valid = sorted({name for f in fields.values() for name in f} | set(stage_keys))
             raise ParameterError(
-                f"{section}.{key}: unknown key for locomotion.kind {kind!r}; valid keys: {', '.join(valid)}"
+                f"{section}.{key}: unknown key for locomotion.kind {kind!r}{_stabilizer_hint(key)}; "
+                f"valid keys: {', '.join(valid)}"
             )
-        for role in roles:
-            per_role[role][key] = value
-    return {role: build_params(classes[role], per_role[role], section) for role in classes}
+        if len(roles) > 1:
+            names = [kinds[r] for r in roles]
+            raise ParameterError(
+                f"{section}.{key}: declared by {' and '.join(names)}; set it as "
+                + " or ".join(f"{section}.{n}.{key}" for n in names)
+            )
+        per_role[roles[0]][key] = value
+    return per_role
+
+
+def _stabilizer_hint(key: str) -> str:
+    """A pointer to the stabilizer for a key that is one of its settings (they were locomotion keys)."""
+    if key == "feedback":
+        return " (the feedback scheme is the stabilizer's kind now: stabilizer.kind)"
+    for name in STABILIZERS:
+        if key in param_fields(STABILIZERS.get(name).Params):
+            return f" (a setting of the stabilizer: stabilizer.{key})"
+    return ""
+
+
+def split_settings(kind: str, table: Mapping[str, Any], section: str = "locomotion") -> dict[str, Any]:
+    """Validate a ``[locomotion]`` table of ``kind`` into parameters by role (:func:`stage_tables`)."""
+    kinds = stage_kinds(kind, table)
+    per_role = stage_tables(kind, table, section)
+    return {
+        role: build_params(stage_class(role, kinds[role]).Params, per_role[role], f"{section}.{kinds[role]}")
+        for role in kinds
+    }
 
 
 def build_locomotion(
     kind: str, settings: Mapping[str, Any], robot: RobotDescription, dt: float
 ) -> LocomotionStage:
-    """Build the locomotion stage ``kind`` with flat ``settings`` (a TOML table)."""
+    """Build the locomotion stage ``kind`` from a ``[locomotion]`` table (:func:`stage_tables`)."""
     params = split_settings(kind, settings)
+    kinds = stage_kinds(kind, settings)
     if kind in STACKS:
-        preset = STACKS.get(kind)
-        footstep_cls = FOOTSTEP_STAGES.get(settings.get("footstep", preset.footstep))
-        com_cls = COM_STAGES.get(settings.get("com", preset.com))
+        footstep_cls = FOOTSTEP_STAGES.get(kinds["footstep"])
+        com_cls = COM_STAGES.get(kinds["com"])
         return ComposedLocomotion(
             footstep_cls(params["footstep"], robot, dt), com_cls(params["com"], robot, dt), name=kind
         )

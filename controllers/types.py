@@ -129,6 +129,56 @@ class Observation:
 
 
 @dataclass(slots=True)
+class ComState:
+    """Horizontal COM state a locomotion stage plans from, given by the stabilizer each cycle.
+
+    In the IK's world (where the feet were put down). ``measured`` says whether it is the
+    measured state itself (the ``measured`` stabilizer) or a reference the stabilizer keeps. A
+    stage that plans the CoP may use ``zmp_offset`` to plan the reference's ZMP consistently.
+    """
+
+    x: float  # [m]
+    y: float  # [m]
+    vx: float  # [m/s]
+    vy: float  # [m/s]
+    measured: bool = False
+    # [m] the robot's CoP minus the LIPM ZMP of its COM motion (the legs' angular momentum),
+    # as far as the stabilizer compensates it: the COM reference moves under the CoP minus this
+    zmp_offset: tuple[float, float] = (0.0, 0.0)
+
+    def capture_point(self, zeta: float) -> tuple[float, float]:
+        """Capture point ``p + v / zeta`` [m]."""
+        return self.x + self.vx / zeta, self.y + self.vy / zeta
+
+    @classmethod
+    def measured_from(cls, obs: Observation) -> ComState:
+        """The measured state of ``obs`` (what a stage plans from when no stabilizer gives one)."""
+        (x, y, _), (vx, vy, _) = obs.p_world_com, obs.v_world_com
+        return cls(x, y, vx, vy, measured=True)
+
+
+@dataclass(slots=True)
+class SteppingView:
+    """What a footstep stage reads of the COM stage it is composed with, passed by value each cycle.
+
+    Attributes:
+        swing_latched: the foot in the air, which must stay the swing foot.
+        time_to_touchdown: time left in the current step [s] as the COM stage reported it at
+            the end of the last cycle (this cycle's motion has one cycle less), None when no
+            step is due.
+        capture_point: the COM stage's capture point (measured world) [m], None if it keeps none.
+        swing_pose: commanded pose of the foot in the air (measured world), None on the ground.
+        swing_rates: its rates (x, y [m/s], yaw [rad/s]).
+    """
+
+    swing_latched: Foot | None = None
+    time_to_touchdown: float | None = None
+    capture_point: tuple[float, float] | None = None
+    swing_pose: Pose2 | None = None
+    swing_rates: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(slots=True)
 class FootstepPlan:
     """Output of a footstep stage: the next footstep and which foot takes it."""
 

@@ -70,11 +70,6 @@ class RobotDescription:
     q_initial: tuple[float, ...] = ()
     trunk_frame: str = "trunk"
     foot_frames: tuple[str, str] = ("left_foot", "right_foot")  # on the soles, below the ankles
-    # locomotion settings this robot suggests (name, value), applied when the configuration
-    # leaves them unset and a locomotion stage declares them (e.g. a step time scaled to
-    # the robot's size); they take precedence over a plant's suggestions. A name
-    # ``KIND.KEY`` applies only to locomotion.kind KIND (e.g. "herdt-mpc.weight_zmp")
-    locomotion_defaults: tuple[tuple[str, object], ...] = ()
 
     def __post_init__(self) -> None:
         for name in ("mass", "com_height", "rail_half_width", "leg_reach"):

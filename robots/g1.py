@@ -41,24 +41,9 @@ feet 0.1185 m either side of the pelvis.
   0.078 m towards the support foot, whose edge is at 0.03 m, so 0.221 m leaves 0.11 m.
 - ``step_yaw_range``: mighty's, -15 to +25 deg (angles do not scale).
 
-**Locomotion settings it suggests** (``locomotion_defaults``, applied when a run leaves them
-unset): the ZMP-stepping / preview ``step_time`` scaled by Froude similarity,
-``sqrt(k) = 1.49``: 0.8 s -> 1.19 s. With the paper's
-0.8 s, ``zeta T`` drops from mighty's 4.9 to 3.2 and the law's ZMP never gets inside G1's
-5 cm sole before the swing must start (lift-off postponed, then a fall). And the COM
-feedback ``admittance`` (COM target offset driven by desired-ZMP minus measured CoP)
-instead of the pybullet plant's ``blend``: on PyBullet, with ``blend``, the measured CoP sat
-2 cm outside the desired one in single support (the heavy swing leg, 20 % of the mass, is
-not in the point-mass model) and G1 fell sideways after the first step; with
-``admittance`` it walks paper_a and paper_b. The leg angular-momentum compensation that
-the pybullet plant suggests (``momentum_gain = 1``, tuned on mighty) is turned off: with it
-G1 fell at 1.7 s on paper_a, without it it walks (measured on PyBullet). Herdt's MPC
-timings are left as they are: on ``lipm`` it walks paper_a on G1 with its 0.7 s + 0.1 s
-steps, and fell (2.4 s) with them scaled to 1.04 s + 0.15 s (its 1.6 s horizon then
-previews barely one step). On PyBullet ``herdt-mpc`` walks paper_a/b/c on G1 with those
-timings, ``admittance`` and the plant's ZMP-centring weight for it (``weight_zmp`` 10; with
-Herdt's 1e-6 it fell at 4.5 s on paper_a). The feedback matters there: with ``blend`` or
-``reference`` instead of ``admittance`` it fell on paper_a at 2.4 s and 2.3 s.
+The controller settings it needs (step times scaled by Froude similarity, the stabilizer)
+are data: ``workbench/profiles/pybullet-g1.toml`` and ``lipm-g1.toml``; how they were found is
+in ``docs/design/g1.md``.
 """
 
 from __future__ import annotations
@@ -113,11 +98,6 @@ def package_share() -> Path:
 STEP_REGION = ((-0.11, 0.221), (0.199, 0.221), (0.199, 0.30), (0.132, 0.34), (-0.11, 0.34))
 
 FROUDE = math.sqrt(SCALE)  # time scale of dynamically similar motions, 1.49
-LOCOMOTION_DEFAULTS = (
-    ("step_time", round(0.8 * FROUDE, 2)),  # zmp-stepping, preview: 1.19 s
-    ("feedback", "admittance"),
-    ("momentum_gain", 0.0),  # zmp-stepping: the leg-momentum compensation is tuned on mighty
-)
 
 
 def initial_posture(knee_bend: float = KNEE_BEND) -> tuple[float, ...]:
@@ -149,5 +129,4 @@ def load_g1() -> RobotDescription:
         description="Unitree G1 (example-robot-data), 33 kg, 1.3 m; legs driven, waist and arms held",
         joint_names=JOINT_NAMES,
         q_initial=initial_posture(),
-        locomotion_defaults=LOCOMOTION_DEFAULTS,
     )

@@ -11,7 +11,7 @@ from pathlib import Path
 from controllers.params import describe_params
 from workbench import __version__
 from workbench.errors import ConfigError, RunError
-from workbench.paths import resolve_config, scenario_files
+from workbench.paths import profile_files, resolve_config, scenario_files
 
 DEFAULT_SCENARIO = "paper_a"
 
@@ -26,9 +26,10 @@ def _print_summary(summary: dict, out: Path) -> None:
         status = f"{outcome}, no fall"
     t = summary["timing_us"]
     loco = t.get("footstep+com", t["locomotion"])
+    profile = summary["profile"] or "no profile"
     print(
-        f"{summary['scenario']}: {summary['locomotion']} + {summary['ik']} "
-        f"on {summary['plant']} ({summary['robot']})"
+        f"{summary['scenario']}: {summary['locomotion']} + {summary['stabilizer']} + {summary['ik']} "
+        f"on {summary['plant']} ({summary['robot']}, {profile})"
     )
     print(f"  outcome      {status}; {summary['steps']} steps")
     print(
@@ -47,9 +48,11 @@ def _print_summary(summary: dict, out: Path) -> None:
         f" cycle {t['cycle']['median']:.1f} us median"
     )
     if "control" in t:
+        ratio = t["control"]["median"] / t["physics"]["median"] if t["physics"]["median"] else float("nan")
         print(
             f"  control      {t['control']['median']:.1f} us median without the physics step"
-            f" ({t['physics']['median']:.1f} us), IK {t['ik']['median']:.1f} us"
+            f" ({t['physics']['median']:.1f} us, ratio {ratio:.2f});"
+            f" stabilizer {t['stabilizer']['median']:.1f} us, IK {t['ik']['median']:.1f} us"
         )
     print(f"  speed        {summary['real_time_factor']}x real time ({summary['wall_time_s']:.2f} s wall)")
     print(f"  written to   {out}")
@@ -98,6 +101,7 @@ def cmd_list(args: argparse.Namespace) -> int:
         ("locomotion stages", controllers.LOCOMOTION_STAGES),
         ("footstep stages", controllers.FOOTSTEP_STAGES),
         ("COM stages", controllers.COM_STAGES),
+        ("stabilizers", controllers.STABILIZERS),
         ("IK stages", controllers.IK_STAGES),
         ("plants", PLANTS),
     ]
@@ -117,6 +121,13 @@ def cmd_list(args: argparse.Namespace) -> int:
     print("scenarios:")
     for path in scenario_files():
         print(f"  {path.stem:16s} {path}")
+    print("profiles (one per plant and robot, taken by default; profile.name selects another or none):")
+    for path in profile_files():
+        print(f"  {path.stem:16s} {path}")
+        if args.params:
+            for line in path.read_text().splitlines():
+                if line.strip() and not line.lstrip().startswith("#"):
+                    print(f"      {line}")
     return 0
 
 

@@ -1,14 +1,20 @@
 """Run configuration: TOML files with ``--set`` overrides, validated into a frozen object.
 
-A configuration has the sections ``[robot]``, ``[plant]``, ``[locomotion]``, ``[ik]`` and
-``[scenario]``. In the first four, ``kind`` picks a registered implementation and the other
-keys are its parameters (see ``workbench list --params``). A plant may suggest locomotion
-settings it needs (``Plant.locomotion_defaults``, e.g. the COM feedback scheme on
-``pybullet``), and so may a robot (``RobotDescription.locomotion_defaults``, e.g. a step
-time scaled to its size; the robot's win over the plant's); they apply when the
-configuration leaves them unset, and are recorded. A suggestion ``KIND.KEY`` applies only
-to ``locomotion.kind = KIND`` (:func:`resolve_suggestions`). Everything wrong is reported as
-one :class:`ConfigError` line naming the item and the valid choices.
+A configuration has the sections ``[robot]``, ``[plant]``, ``[locomotion]``, ``[stabilizer]``,
+``[ik]``, ``[scenario]`` and ``[profile]``. In the first five, ``kind`` picks a registered
+implementation and the other keys are its parameters (see ``workbench list --params``). In
+``[locomotion]`` a flat key goes to the one stage that declares it, and a sub-table named
+after a stage kind (``[locomotion.virtual-rail]``) to that stage; in ``[stabilizer]`` a
+sub-table named after a stabilizer kind (``[stabilizer.dcm]``) applies when that kind runs.
+
+**Profiles.** What a plant and a robot need of the controllers (servo gains, the stabilizer's
+kind and gains, step times scaled to the robot) is data: a profile file per (plant, robot),
+``workbench/profiles/<plant>-<robot>.toml``, taken by default (``profile.name = "auto"``), or
+another one by name, or none (``"none"``). Its tables apply under the configuration's own:
+a ``[locomotion.<stage kind>]`` table of the profile reaches that stage when it runs, a
+``[stabilizer.<kind>]`` table that kind. The profile used is recorded with the run.
+Everything wrong is reported as one :class:`ConfigError` line naming the item and the valid
+choices.
 """
 
 from __future__ import annotations
@@ -21,16 +27,21 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from controllers.params import ParameterError, build_params, coerce, param_fields
-from controllers.registry import IK_STAGES, UnknownKindError
-from controllers.stacks import locomotion_params, split_settings
+from controllers.params import ParameterError, build_params, coerce
+from controllers.registry import IK_STAGES, STABILIZERS, UnknownKindError
+from controllers.stacks import split_settings, stage_kinds
 from robots import RobotDescription, RobotError, get_robot
 from workbench.errors import ConfigError
+from workbench.paths import profile_files
 from workbench.plants import PLANTS
 from workbench.scenario import Scenario, parse_scenario, scenario_to_dict
 
-SECTIONS = ("robot", "plant", "locomotion", "ik", "scenario")
-DEFAULT_KINDS = {"robot": "mighty", "plant": "pybullet", "locomotion": "rail-zmp", "ik": "auto"}
+SECTIONS = ("robot", "plant", "locomotion", "stabilizer", "ik", "scenario", "profile")
+DEFAULT_KINDS = {
+    "robot": "mighty", "plant": "pybullet", "locomotion": "rail-zmp", "stabilizer": "measured", "ik": "auto",
+}  # fmt: skip
+NESTED = ("locomotion", "stabilizer")  # sections whose sub-tables are named after kinds
+PROFILE_KEYS = ("name",)
 
 # robot fields that a [robot] table may override, with their units
 ROBOT_OVERRIDES = {
@@ -57,11 +68,13 @@ class RunConfig:
     robot: RobotDescription
     plant: StageChoice
     locomotion_kind: str
-    locomotion: Mapping[str, Any]  # validated flat settings (re-checked when built)
+    locomotion: Mapping[str, Any]  # the [locomotion] table, profile merged in (validated)
+    stabilizer: StageChoice
     ik: StageChoice
     scenario: Scenario
     raw: Mapping[str, Any]  # the merged tables, for the record
     source: str = ""
+    profile: str = ""  # the profile applied, "" for none
 
     @property
     def dt(self) -> float:
@@ -74,8 +87,10 @@ class RunConfig:
         data["robot"] = {**data.get("robot", {}), "kind": self.robot.name}
         data["plant"] = {**data.get("plant", {}), "kind": self.plant.kind}
         data["locomotion"] = {**data.get("locomotion", {}), "kind": self.locomotion_kind}
+        data["stabilizer"] = {**data.get("stabilizer", {}), "kind": self.stabilizer.kind}
         data["ik"] = {**data.get("ik", {}), "kind": self.ik.kind}
         data["scenario"] = scenario_to_dict(self.scenario)
+        data["profile"] = {"name": self.profile or "none"}
         return data
 
 
@@ -88,22 +103,28 @@ def parse_value(text: str) -> Any:
 
 
 def apply_override(data: dict[str, Any], assignment: str) -> None:
-    """Apply one ``section.key=value`` to the tables in ``data``."""
+    """Apply one ``section.key=value`` (or ``section.kind.key=value``) to the tables in ``data``."""
     if "=" not in assignment:
         raise ConfigError(f"--set {assignment!r}: expected section.key=value")
     path, text = assignment.split("=", 1)
     parts = path.strip().split(".")
-    if len(parts) != 2 or not all(parts):
+    nested = len(parts) == 3 and parts[0] in NESTED
+    if not (len(parts) == 2 or nested) or not all(parts):
         raise ConfigError(
             f"--set {assignment!r}: expected section.key=value with section one of {', '.join(SECTIONS)}"
+            f" (or {' / '.join(f'{n}.KIND.key' for n in NESTED)})"
         )
-    section, key = parts
+    section = parts[0]
     if section not in SECTIONS:
         raise ConfigError(f"--set {assignment!r}: unknown section {section!r}; valid: {', '.join(SECTIONS)}")
     table = data.setdefault(section, {})
     if not isinstance(table, dict):
         raise ConfigError(f"[{section}]: expected a table")
-    table[key] = parse_value(text.strip())
+    if nested:
+        table = table.setdefault(parts[1], {})
+        if not isinstance(table, dict):
+            raise ConfigError(f"--set {assignment!r}: {section}.{parts[1]} is not a table")
+    table[parts[-1]] = parse_value(text.strip())
 
 
 def read_toml(path: Path) -> dict[str, Any]:
@@ -157,6 +178,78 @@ def _stage(table: Mapping[str, Any], section: str, registry: Any, kind: str) -> 
     return StageChoice(kind, build_params(cls.Params, settings, section))
 
 
+def profiles() -> dict[str, Path]:
+    """The bundled profiles by name (``<plant>-<robot>``)."""
+    return {path.stem: path for path in profile_files()}
+
+
+def _profile(tables: Mapping[str, Any], plant: str, robot: str) -> tuple[str, dict[str, Any]]:
+    """The profile's name and tables (``profile.name``: ``auto``, a profile's name or ``none``)."""
+    table = tables["profile"]
+    for key in table:
+        if key not in PROFILE_KEYS:
+            raise ConfigError(f"profile.{key}: unknown key; valid keys: {', '.join(PROFILE_KEYS)}")
+    name = table.get("name", "auto")
+    if not isinstance(name, str):
+        raise ConfigError(f"profile.name = {name!r}: expected a profile name, auto or none")
+    available = profiles()
+    if name == "none":
+        return "", {}
+    if name == "auto":
+        name = f"{plant}-{robot}"
+        if name not in available:
+            return "", {}
+    if name not in available:
+        raise ConfigError(
+            f"profile.name = {name!r}: unknown profile; valid: auto, none, {', '.join(sorted(available))}"
+        )
+    data = read_toml(available[name])
+    for section in data:
+        if section not in ("plant", "locomotion", "stabilizer", "ik"):
+            raise ConfigError(f"profile {name!r}: section [{section}] cannot be in a profile")
+    return name, data
+
+
+def _merge_kind_tables(
+    profile: Mapping[str, Any], table: Mapping[str, Any], kinds: set[str]
+) -> dict[str, Any]:
+    """The profile's table under the user's: its sub-tables only for the kinds in the run."""
+    merged: dict[str, Any] = {}
+    for key, value in profile.items():
+        if isinstance(value, Mapping):
+            if key in kinds:
+                merged[key] = dict(value)
+        else:
+            merged[key] = value
+    for key, value in table.items():
+        if isinstance(value, Mapping) and isinstance(merged.get(key), dict):
+            merged[key] = {**merged[key], **value}
+        else:
+            merged[key] = copy.deepcopy(value)
+    return merged
+
+
+def _stabilizer(table: Mapping[str, Any], kind: str) -> StageChoice:
+    """The stabilizer: its flat keys, and its kind's sub-table over them."""
+    try:
+        cls = STABILIZERS.get(kind)
+    except UnknownKindError as exc:
+        raise ConfigError(f"stabilizer.kind: {exc}") from None
+    settings = {}
+    for key, value in table.items():
+        if key == "kind":
+            continue
+        if isinstance(value, Mapping):
+            if key not in STABILIZERS:
+                raise ConfigError(
+                    f"stabilizer.{key}: not a stabilizer kind; valid: {', '.join(STABILIZERS.names())}"
+                )
+            continue
+        settings[key] = value
+    settings.update(table.get(kind, {}))
+    return StageChoice(kind, build_params(cls.Params, settings, "stabilizer"))
+
+
 def build_config(data: Mapping[str, Any], source: str = "") -> RunConfig:
     """Validate merged tables into a :class:`RunConfig`."""
     for section, table in data.items():
@@ -168,8 +261,14 @@ def build_config(data: Mapping[str, Any], source: str = "") -> RunConfig:
     try:
         robot = _robot(tables["robot"])
         plant_kind = _kind(tables["plant"], "plant")
+        try:
+            plant_cls = PLANTS.get(plant_kind)
+        except UnknownKindError as exc:
+            raise ConfigError(f"plant.kind: {exc}") from None
+        profile, prof = _profile(tables, plant_kind, robot.name)
+        for section in ("plant", "ik"):
+            tables[section] = {**prof.get(section, {}), **tables[section]}
         plant = _stage(tables["plant"], "plant", PLANTS, plant_kind)
-        plant_cls = PLANTS.get(plant_kind)
         ik_kind = _kind(tables["ik"], "ik")
         if ik_kind == "auto":
             ik_kind = plant_cls.default_ik
@@ -180,20 +279,23 @@ def build_config(data: Mapping[str, Any], source: str = "") -> RunConfig:
                 f"ik.kind {ik_kind!r}: plant {plant_kind!r} needs joint targets; valid: {', '.join(valid)}"
             )
         loco_kind = _kind(tables["locomotion"], "locomotion")
-        loco_settings = {k: v for k, v in tables["locomotion"].items() if k != "kind"}
-        declared = {
-            name for cls in locomotion_params(loco_kind, loco_settings).values() for name in param_fields(cls)
+        kinds = set(stage_kinds(loco_kind, tables["locomotion"]).values())
+        tables["locomotion"] = _merge_kind_tables(prof.get("locomotion", {}), tables["locomotion"], kinds)
+        tables["locomotion"].pop("kind", None)
+        split_settings(loco_kind, tables["locomotion"])  # validates
+        stab_table, stab_profile = tables["stabilizer"], prof.get("stabilizer", {})
+        stab_kind = _kind({**stab_profile, **stab_table}, "stabilizer")
+        # the user's keys, flat or in the kind's table, win over the profile's, flat or not
+        own = {key for key, value in stab_table.items() if not isinstance(value, Mapping)}
+        own |= set(stab_table.get(stab_kind, {}) if isinstance(stab_table.get(stab_kind), Mapping) else ())
+        profile_table = {
+            key: value for key, value in stab_profile.items() if isinstance(value, Mapping) or key not in own
         }
-        # the robot's suggestions override the plant's; the configuration overrides both
-        suggestions = {
-            **resolve_suggestions(loco_kind, plant_cls.locomotion_defaults),
-            **resolve_suggestions(loco_kind, dict(robot.locomotion_defaults)),
-        }
-        for key, value in suggestions.items():
-            if key in declared and key not in loco_settings:
-                loco_settings[key] = value  # a suggestion, recorded with the run
-                tables["locomotion"][key] = value
-        split_settings(loco_kind, loco_settings)  # validates
+        if isinstance(profile_table.get(stab_kind), Mapping):
+            profile_table[stab_kind] = {k: v for k, v in profile_table[stab_kind].items() if k not in own}
+        tables["stabilizer"] = _merge_kind_tables(profile_table, stab_table, {stab_kind})
+        tables["stabilizer"]["kind"] = stab_kind
+        stabilizer = _stabilizer(tables["stabilizer"], stab_kind)
         if not tables["scenario"]:
             raise ConfigError("[scenario]: missing (goals and duration)")
         scenario = parse_scenario(tables["scenario"])
@@ -207,27 +309,14 @@ def build_config(data: Mapping[str, Any], source: str = "") -> RunConfig:
         robot=robot,
         plant=plant,
         locomotion_kind=loco_kind,
-        locomotion=loco_settings,
+        locomotion=tables["locomotion"],
+        stabilizer=stabilizer,
         ik=ik,
         scenario=scenario,
         raw=tables,
         source=source,
+        profile=profile,
     )
-
-
-def resolve_suggestions(kind: str, suggestions: Mapping[str, Any]) -> dict[str, Any]:
-    """The suggested locomotion settings that apply to ``locomotion.kind = kind``.
-
-    A key ``KEY`` applies to every stage that declares it; a key ``KIND.KEY`` only when the
-    locomotion kind is ``KIND`` (e.g. ``herdt-mpc.weight_zmp``, whose meaning differs from
-    the ``preview`` stage's ``weight_zmp``), and then it wins over a plain ``KEY``.
-    """
-    plain = {key: value for key, value in suggestions.items() if "." not in key}
-    for key, value in suggestions.items():
-        qualifier, _, name = key.rpartition(".")
-        if qualifier == kind:
-            plain[name] = value
-    return plain
 
 
 def load_config(path: str | Path | None, overrides: Sequence[str] = ()) -> RunConfig:

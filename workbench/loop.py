@@ -1,4 +1,4 @@
-"""One simulation: observe -> locomotion -> IK -> plant, every cycle, each stage timed.
+"""One simulation: observe -> locomotion -> stabilizer -> IK -> plant, every cycle, each stage timed.
 
 Besides the plant's fall test, the loop watches for a *stall*: a run that makes no
 progress ends as ``stalled`` once ``scenario.stall_time`` has passed without a touchdown
@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from controllers import IK_STAGES, build_locomotion
+from controllers import IK_STAGES, STABILIZERS, build_locomotion
 from controllers.geometry import distance_outside, support_polygon
 from controllers.params import ControllerError, ParameterError
 from controllers.types import Pose2, wrap_angle
@@ -88,10 +88,10 @@ def simulate(config: RunConfig, progress: Any = None) -> RunResult:
         config: validated configuration.
         progress: optional callable ``progress(t)`` called about every simulated second.
     """
-    plant, locomotion, ik = build_stages(config)
+    plant, locomotion, stabilizer, ik = build_stages(config)
     try:
         with stage_errors("locomotion", config.locomotion_kind):
-            return _loop(config, plant, locomotion, ik, progress)
+            return _loop(config, plant, locomotion, stabilizer, ik, progress)
     finally:
         plant.close()
 
@@ -116,8 +116,8 @@ def stage_errors(section: str, kind: str) -> Iterator[None]:
         raise RunError(message) from None
 
 
-def build_stages(config: RunConfig) -> tuple[Any, Any, Any]:
-    """The plant, locomotion and IK stages of ``config``.
+def build_stages(config: RunConfig) -> tuple[Any, Any, Any, Any]:
+    """The plant, locomotion, stabilizer and IK stages of ``config``.
 
     Raises:
         ConfigError: a stage refused its parameters (a cross-field check, e.g. a period that
@@ -131,16 +131,18 @@ def build_stages(config: RunConfig) -> tuple[Any, Any, Any]:
                 plant = PLANTS.get(config.plant.kind)(config.plant.params, robot, dt)
             with stage_errors("locomotion", config.locomotion_kind):
                 locomotion = build_locomotion(config.locomotion_kind, config.locomotion, robot, dt)
+            with stage_errors("stabilizer", config.stabilizer.kind):
+                stabilizer = STABILIZERS.get(config.stabilizer.kind)(config.stabilizer.params, robot, dt)
             with stage_errors("ik", config.ik.kind):
                 ik = IK_STAGES.get(config.ik.kind)(config.ik.params, robot, dt)
     except BaseException:
         if plant is not None:
             plant.close()
         raise
-    return plant, locomotion, ik
+    return plant, locomotion, stabilizer, ik
 
 
-def _loop(config, plant, locomotion, ik, progress) -> RunResult:
+def _loop(config, plant, locomotion, stabilizer, ik, progress) -> RunResult:
     dt = config.dt
     scenario = config.scenario
     n = int(round(scenario.duration / dt))
@@ -148,12 +150,14 @@ def _loop(config, plant, locomotion, ik, progress) -> RunResult:
     with silenced_fds():
         obs = plant.reset(left0, right0)
         locomotion.reset(obs)
+        stabilizer.reset(obs)
         ik.reset(obs)
     zeta = config.robot.zeta
     clock = time.perf_counter_ns
     sub = locomotion.sub_timings_ns
     sub_names = tuple(sub)
     t_loco = np.zeros(n, dtype=np.int64)
+    t_stab = np.zeros(n, dtype=np.int64)
     t_ik = np.zeros(n, dtype=np.int64)
     t_plant = np.zeros(n, dtype=np.int64)
     t_cycle = np.zeros(n, dtype=np.int64)
@@ -187,7 +191,12 @@ def _loop(config, plant, locomotion, ik, progress) -> RunResult:
             push = pushes.pop(0)
             plant.push(push.impulse, push.duration)
             progress_t = t
-        command = locomotion.step(obs, goal)
+        cp = clock()
+        com = stabilizer.planning_state(obs)
+        cs = clock()
+        command = locomotion.step(obs, goal, com)
+        cl = clock()
+        command = stabilizer.step(command, obs)
         c1 = clock()
         q = ik.solve(command, obs)
         c2 = clock()
@@ -228,7 +237,8 @@ def _loop(config, plant, locomotion, ik, progress) -> RunResult:
             })  # fmt: skip
             progress_t = t
         obs = new_obs
-        t_loco[k] = c1 - c0
+        t_loco[k] = cl - cs
+        t_stab[k] = (cs - cp) + (c1 - cl)
         t_ik[k] = c2 - c1
         t_plant[k] = c3 - c2
         for name in sub_names:
@@ -261,7 +271,12 @@ def _loop(config, plant, locomotion, ik, progress) -> RunResult:
             else:
                 settled_since = None
     wall = time.perf_counter() - wall0
-    timings = {"locomotion": t_loco[:cycles], "ik": t_ik[:cycles], "plant": t_plant[:cycles]}
+    timings = {
+        "locomotion": t_loco[:cycles],
+        "stabilizer": t_stab[:cycles],
+        "ik": t_ik[:cycles],
+        "plant": t_plant[:cycles],
+    }
     for name in sub_names:
         timings[name] = t_sub[name][:cycles]
     timings["cycle"] = t_cycle[:cycles]
@@ -269,7 +284,7 @@ def _loop(config, plant, locomotion, ik, progress) -> RunResult:
         timings[name] = t_plant_sub[name][:cycles]
     if "physics" in plant_sub:
         timings["control"] = timings["cycle"] - timings["physics"]  # the cycle without physics
-    stats = {**locomotion.stats(), **ik.stats(), **plant.stats()}
+    stats = {**locomotion.stats(), **stabilizer.stats(), **ik.stats(), **plant.stats()}
     return RunResult(
         trace=np.array(rows, dtype=float).reshape(-1, len(TRACE_COLUMNS)),
         timings_ns=timings,

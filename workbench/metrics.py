@@ -99,6 +99,8 @@ def summarize(result: RunResult, config: Any) -> dict[str, Any]:
         "outcome": outcome,
         "outcome_reason": reason,
         "locomotion": config.locomotion_kind,
+        "stabilizer": config.stabilizer.kind,
+        "profile": config.profile,
         "plant": config.plant.kind,
         "ik": config.ik.kind,
         "robot": config.robot.name,

@@ -20,6 +20,11 @@ def scenario_files() -> list[Path]:
     return sorted((benchmarks_dir() / "scenarios").glob("*.toml"))
 
 
+def profile_files() -> list[Path]:
+    """The bundled profiles, one per (plant, robot): ``workbench/profiles/<plant>-<robot>.toml``."""
+    return sorted((PACKAGE_DIR / "profiles").glob("*.toml"))
+
+
 def suite_files() -> list[Path]:
     """The bundled suite files."""
     return sorted((benchmarks_dir() / "suites").glob("*.toml"))

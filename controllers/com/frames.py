@@ -8,12 +8,12 @@ may slip or turn by a few degrees after a hard landing (on ``pybullet``). Compar
 frame, that offset reads as a COM error, and a footstep target computed from the measured
 feet is off by the support foot's slip once commanded in the IK's world.
 
-:class:`TwoWorlds` maps between them for the stages that use it (``zmp-stepping`` and
-``preview``, their ``stance_relative`` and ``target_relative`` settings):
+:class:`TwoWorlds` maps between them, for the stabilizer (``stance_relative``) and for the
+stepping lifecycle (``target_relative``):
 
 - :meth:`TwoWorlds.measured_state`: the measured COM state and CoP moved, with the feet on
   the ground, from their measured onto their placed poses (the mean over those feet), for
-  the feedback scheme (:class:`~controllers.com.reference.ComReference`) to read;
+  the stabilizer (:mod:`controllers.stabilizer`) to read;
 - :meth:`TwoWorlds.to_measured`: a point of the IK's world (the commanded ZMP) back in the
   measured world (the exact inverse of the map);
 - :meth:`TwoWorlds.target_to_commanded`: a footstep target of the measured world,
@@ -27,52 +27,17 @@ feet is off by the support foot's slip once commanded in the IK's world.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 from controllers.base import PlacedFeet
-from controllers.com.reference import FeedbackParams
-from controllers.params import param
 from controllers.types import Foot, Observation, Pose2, wrap_angle
 
 BOTH_FEET = (Foot.LEFT, Foot.RIGHT)
 
 
-@dataclass(frozen=True)
-class TwoWorldsParams(FeedbackParams):
-    """The feedback settings and the two-worlds mapping of a COM stage, for its parameters to inherit.
-
-    The mapping acts only with the feedback schemes that read the measured state into a
-    reference (``blend``, ``admittance``).
-    """
-
-    stance_relative: bool = param(
-        True,
-        "-",
-        "blend/admittance: take the measured COM and CoP relative to the measured stance feet, "
-        "placed where the feet were commanded (a foot landing off its target does not drag the "
-        "reference); the support polygon is the placed soles",
-    )
-    target_relative: bool = param(
-        True,
-        "-",
-        "with stance_relative: the footstep target (measured world) is moved with the support foot "
-        "from its measured to its placed pose before it is commanded (a slipped support foot does not "
-        "offset the landing)",
-    )
-
-    @property
-    def maps_stance(self) -> bool:
-        """Whether the measured state is mapped into the IK's world."""
-        return self.stance_relative and self.feedback in ("blend", "admittance")
-
-    @property
-    def maps_target(self) -> bool:
-        """Whether the footstep target is mapped into the IK's world."""
-        return self.maps_stance and self.target_relative
-
-
 def moved(pose: Pose2, source: Pose2, dest: Pose2) -> Pose2:
-    """``pose`` moved rigidly with a frame from ``source`` to ``dest``."""
+    """``pose`` moved rigidly with a frame from ``source`` to ``dest`` (itself when they are equal)."""
+    if source == dest:
+        return pose
     lx, ly = source.inverse_apply(pose.x, pose.y)
     return dest.compose(lx, ly, wrap_angle(pose.yaw - source.yaw))
 
@@ -181,7 +146,7 @@ class TwoWorlds:
 
     def point_to_measured(self, point: tuple[float, float]) -> tuple[float, float]:
         """A point of the IK's world in the measured world, moved with the support foot."""
-        if self.support_map is None:
+        if self.support_map is None or self.support_map[0] == self.support_map[1]:
             return point
         measured, placed = self.support_map
         lx, ly = placed.inverse_apply(*point)
@@ -191,7 +156,7 @@ class TwoWorlds:
         self, pose: Pose2, rates: tuple[float, float, float]
     ) -> tuple[Pose2, tuple[float, float, float]]:
         """A swing-foot pose and rates (x, y [m/s], yaw [rad/s]) of the IK's world, measured world."""
-        if self.support_map is None:
+        if self.support_map is None or self.support_map[0] == self.support_map[1]:
             return pose, rates
         measured, placed = self.support_map
         back = moved(pose, placed, measured)

@@ -21,9 +21,8 @@ the world origin).
 
 **Running it at the control cycle.** The law is evaluated every ``T`` (5 ms by default,
 the control cycle is 1 ms); the jerk is held between samples. The position and velocity of
-the state are the COM stage's reference state (the ``feedback`` scheme, see
-:mod:`controllers.com.reference`: the measured COM, the stage's own integrated reference,
-or a blend); the acceleration is the controller's own. Each cycle the commanded ZMP is
+the state are the stabilizer's planning state (the measured COM, a reference, or a blend);
+the acceleration is the controller's own. Each cycle the commanded ZMP is
 ``p = c - cdd / zeta^2`` at mid-cycle, the ZMP that gives the COM-ZMP model the
 acceleration the cart-table model asks for. It is saturated into the support polygon (the
 support sole in single support, the hull of the soles in double support); when saturated,
@@ -55,7 +54,7 @@ reference commits to it), its touchdown time set ``step_time`` ahead. Lift-off c
 end of the initial double support, postponed (and the touchdown with it, counted) until
 the commanded ZMP lies ``liftoff_margin`` inside the support sole. The swing foot follows
 the minimum-acceleration law (16) in x, y and yaw
-(:func:`~controllers.com.zmp_stepping.min_acceleration_step`) and ``h sin^2(pi u)``
+(:class:`~controllers.swing.SwingFoot`) and ``h sin^2(pi u)``
 vertically; its target follows the footstep plan until ``freeze_time`` before touchdown
 and is then held (counted), since a target moved in the last cycles is reached only with
 huge accelerations (on ``pybullet`` a 10 deg re-target 12 ms before touchdown threw the
@@ -63,47 +62,19 @@ robot off the floor). ``Command.touchdown`` is set in the cycle at whose end it 
 no step due (the plan says standing) the reference ramps to the centre of the stance and
 stays there.
 
-**On a robot** (position-servoed joints, ``pybullet``): the feet on the ground are
-commanded where they were put down (:class:`~controllers.base.PlacedFeet`), the swing
-starting from there, and the ZMP reference is built on those poses; the IK's COM target is
-the stage's own reference (:class:`~controllers.com.reference.ComReference`, the
-``feedback`` scheme). After a touchdown, the next step starts only once the landed foot is
-measured in contact (at most ``double_support_time`` later): until then the footstep stage
-has not re-anchored that foot and may name it again, and latched it would never be
-re-anchored (found on pybullet: the same foot was asked to step again and again; counted;
-immediate on ``lipm``).
+**Lifecycle** (:class:`~controllers.stepping.SteppingComStage`). The feet on the ground are
+commanded where they were put down, the swing starts from there, and the ZMP reference is
+built on those poses; the footstep target is commanded relative to the support foot
+(``target_relative``), held once frozen. After a touchdown, the next step starts only once
+the landed foot is measured in contact (at most ``double_support_time`` later): until then
+the footstep stage has not re-anchored that foot and may name it again. The COM state the
+law reads is the stabilizer's (:mod:`controllers.stabilizer`); with a momentum offset ``d``
+the model's ZMP tracks the reference minus ``d`` (the law on ``c + d``, by translation
+invariance), and the command is the CoP, the model's ZMP plus ``d``.
 
-**Two worlds** (``stance_relative``, ``target_relative``; with ``blend`` or ``admittance``),
-as in :mod:`controllers.com.zmp_stepping`, through the same mapping
-(:class:`controllers.com.frames.TwoWorlds`): the measured COM and CoP are moved with the
-stance feet (the support foot once the swing foot has lifted off) from their measured onto
-their placed poses before the feedback scheme reads them; the ZMP reference, the support
-polygon, the lift-off test and the saturation use the placed soles; the commanded ZMP is
-mapped back into the measured world. The footstep target is commanded (swing foot, and
-the reference built on it and on the predicted steps) at ``T_placed T_measured^-1
-T_target`` of the support foot, held once frozen; a re-plan is still triggered by the
-footstep stage's own target only, so measurement noise of the support foot does not
-re-plan every sample. On ``lipm`` (``measured``) nothing changes.
-
-Measured on ``pybullet`` (``mighty``, ``placo``; the plant suggests ``blend_gain`` 0.04 for
-``preview``): paper_a reached (goal error 0.003 mm, ZMP RMS 18.7 mm; it fell at 5.8 s
-before), paper_b reached (0.009 mm, 16.1 mm; before 17.7 mm), paper_c still falls (2.87 s:
-the goal change 0.21 s before a touchdown moves the target 11 cm back, the law saturates
-the ZMP at the toe to brake, the COM runs backwards, and the next lift-off waits for a
-ZMP that never enters the support sole). Without the mapping paper_a is reached too, less
-precisely (0.2 mm); with the mapping and the common 2 % blend it fell on paper_a (3.8 s)
-and paper_b (8.2 s), with 6 % on paper_a. Not adopted: the legs' momentum compensation
-of ``zmp-stepping`` (the preview reference shifted by ``-d``): the loop through the
-servoed legs diverged in the first double support (``d`` at its 30 mm bound, the ZMP
-saturated from 20 ms); the time-aware region of ``virtual-rail`` (fell on paper_a at
-1.3 s: preview latches the swing foot from the start of the step, so the region applies
-during the double support).
-
-**Defaults** tuned on ``pybullet`` (``mighty``, paper_a and paper_b): ``weight_jerk``
-5e-6 (Kajita's 1e-6 walks too, with more ZMP saturation; 2e-5 fell) and
-``start_double_support_time`` 0.5 s (0.3 and 0.4 s fell at the start: from rest the
-reference ramps with no anticipation and the law saturates the ZMP at the sole edges, which
-the servoed robot follows late; 0.45-0.55 s walked).
+Kajita's published settings are the defaults (``preview_period`` 5 ms, a 1.6 s preview,
+``Q_e`` 1, ``Q_x`` 0, ``R`` 1e-6). How the stage was made to walk on PyBullet is in
+``docs/design/preview.md``.
 """
 
 from __future__ import annotations
@@ -115,15 +86,11 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from controllers.base import ComStage, PlacedFeet
-from controllers.com.frames import TwoWorlds, TwoWorldsParams
-from controllers.com.reference import ComReference
-from controllers.geometry import clip_to_sole, in_sole, project, support_polygon
 from controllers.params import ParameterError, check_range, param
 from controllers.registry import COM_STAGES
 from controllers.stacks import register_stack
-from controllers.swing import SwingFoot
-from controllers.types import Command, Foot, FootstepPlan, Observation, Phase, Pose2
+from controllers.stepping import DOUBLE, STAND, SWING, SteppingComStage, SteppingParams
+from controllers.types import Command, ComState, Foot, FootstepPlan, Observation, Pose2
 from robots import GRAVITY, RobotDescription
 
 # -- gains --------------------------------------------------------------------------------
@@ -253,8 +220,8 @@ def preview_gains(
 
 
 @dataclass(frozen=True)
-class PreviewParams(TwoWorldsParams):
-    """Parameters of the preview-control COM stage (the feedback and two-worlds settings first)."""
+class PreviewParams(SteppingParams):
+    """Parameters of the preview-control COM stage (the lifecycle's are inherited)."""
 
     preview_period: float = param(
         0.005,
@@ -265,37 +232,21 @@ class PreviewParams(TwoWorldsParams):
     preview_horizon: float = param(1.6, "s", "preview horizon N T (Kajita: 1.6 s)", gt=0.0)
     weight_zmp: float = param(1.0, "1/m^2", "Q_e, weight of the ZMP tracking error", gt=0.0)
     weight_state: float = param(0.0, "-", "Q_x, weight of the state increments (Kajita: 0)", ge=0.0)
-    weight_jerk: float = param(
-        5e-6, "s^6/m^2", "R, weight of the jerk increments (Kajita: 1e-6; 5e-6 tuned on pybullet)", gt=0.0
-    )
+    weight_jerk: float = param(1e-6, "s^6/m^2", "R, weight of the jerk increments (Kajita: 1e-6)", gt=0.0)
     hold_tail: bool = param(
         True, "-", "hold the reference past the horizon (adds the tail gains; translation-invariant)"
     )
     replan_period: float = param(
         0.02, "s", "the ZMP reference is rebuilt from the current state at least this often", gt=0.0
     )
-    step_time: float = param(0.8, "s", "time from the start of a step to touchdown", gt=0.0)
     double_support_time: float = param(
         0.1, "s", "initial double support of a step: the reference moves to the support sole", gt=0.0
     )
     start_double_support_time: float = param(
         0.5, "s", "initial double support of a step that starts from standing (no anticipation)", gt=0.0
     )
-    swing_height: float | None = param(
-        None, "m", "apex h of the vertical swing profile h sin^2(pi u); default: the robot's", ge=0.0
-    )
     freeze_time: float = param(
         0.1, "s", "the swing foot's target is frozen this long before touchdown (0: never)", ge=0.0
-    )
-    liftoff_margin: float = param(
-        0.0, "m", "lift-off once the commanded ZMP is this far inside the support sole", ge=0.0
-    )
-    max_liftoff_wait: float = param(
-        1.0,
-        "s",
-        "lift-off is forced once a step has waited this long past its initial double support (the "
-        "commanded ZMP may never enter the support sole)",
-        gt=0.0,
     )
     max_predicted_steps: int = param(
         4, "-", "footsteps asked of the footstep stage past the current touchdown, at most", ge=0
@@ -325,16 +276,13 @@ class PreviewParams(TwoWorldsParams):
         return max(1, int(round(self.preview_horizon / self.preview_period)))
 
 
-# step states
-_STAND, _DOUBLE, _SWING = 0, 1, 2
-
-
 @COM_STAGES.register("preview")
-class PreviewControl(ComStage):
+class PreviewControl(SteppingComStage):
     """Kajita's ZMP preview control with a ZMP reference re-planned from the footstep plan."""
 
     Params = PreviewParams
     summary = "ZMP preview control on the cart-table model, DARE gains (Kajita 2003)"
+    latch_at_start = True  # the reference commits to the step's foot from its start
 
     def __init__(self, params: PreviewParams, robot: RobotDescription, dt: float) -> None:
         super().__init__(params, robot, dt)
@@ -345,7 +293,6 @@ class PreviewControl(ComStage):
                 f"preview_period = {params.preview_period} s must be a whole multiple of the "
                 f"control cycle plant.dt = {dt} s"
             )
-        self.zeta = robot.zeta
         self.gains = preview_gains(
             params.preview_period,
             robot.com_height,
@@ -355,39 +302,21 @@ class PreviewControl(ComStage):
             params.weight_jerk,
         )
         self._G_p = self.gains.preview_row(params.hold_tail)
-        self._height = robot.swing_height if params.swing_height is None else params.swing_height
-        self._sole = robot.sole
-        self._sole_c = (
-            0.5 * (robot.sole.x_min + robot.sole.x_max),
-            0.5 * (robot.sole.y_min + robot.sole.y_max),
-        )
         n = self.gains.steps
-        self._stance_relative, self._target_relative = params.maps_stance, params.maps_target
         self._extra = int(math.ceil(params.replan_period / params.preview_period)) + 2
         self._grid = np.arange(n + self._extra + 1) * params.preview_period
-        self._reset_state()
+        self._reset_law()
 
     # -- state -------------------------------------------------------------------------
 
-    def _reset_state(self) -> None:
-        p = self.params
-        self.reference = ComReference.from_params(p, self.zeta, self.dt)
-        self.placed = PlacedFeet()  # where the feet were put down (commanded there)
-        self._worlds = TwoWorlds(self.placed)  # the measured world and the IK's
+    def _reset_law(self) -> None:
         self._k = 0  # cycles since reset
         self._acc = [0.0, 0.0]  # cart-table accelerations (x, y) [m/s^2]
         self._jerk = [0.0, 0.0]  # jerk held over the current sample [m/s^3]
         self._err_sum = [0.0, 0.0]  # sum of ZMP errors over samples [m]
-        self._mode = _STAND
-        self._swing: Foot | None = None
-        self._target: Pose2 | None = None  # the footstep stage's target (measured world)
-        self._target_ik: Pose2 | None = None  # the target commanded (the IK's world)
-        self._t_start = 0.0
-        self._t_liftoff = 0.0
-        self._t_touchdown: float | None = None
+        self._mid = ((0.0, 0.0), (0.0, 0.0))  # (c_mid, a_mid) per axis of the current cycle
         self._hold: tuple[float, float] = (0.0, 0.0)  # where the reference was held
         self._t_hold = 0.0  # from when the current ramp starts
-        self._swing_foot = SwingFoot(self._height, self.dt)
         self._postponed = False
         self._landed: Foot | None = None  # the foot whose touchdown no step followed yet
         self._ds = self.params.double_support_time  # initial double support of this step
@@ -395,51 +324,31 @@ class PreviewControl(ComStage):
         self._t_samples = 0.0
         self._replan_due = True
         self._planned_target: Pose2 | None = None
-        self.steps = 0
         self.liftoffs_postponed = 0
-        self.liftoffs_forced = 0
-        self.saturated_cycles = 0
         self.replans = 0
         self.predictions = 0
         self.contact_waits = 0
         self.targets_frozen = 0
 
     def reset(self, obs: Observation) -> None:
-        self._reset_state()
-        self.reference.reset(obs)
-        self.placed.reset(obs)
-        self._hold = self._stance_centre(obs.T_world_left, obs.T_world_right)
+        super().reset(obs)
+        self._reset_law()
+        self._hold = self.stepping.stance_centre()
         self._t_hold = obs.t
 
     def stats(self) -> dict:
         return {
-            "touchdowns": self.steps,
+            **super().stats(),
             "liftoffs_postponed": self.liftoffs_postponed,
-            "liftoffs_forced": self.liftoffs_forced,
-            "zmp_saturated_cycles": self.saturated_cycles,
             "zmp_reference_replans": self.replans,
             "footstep_predictions": self.predictions,
             "touchdown_contact_wait_cycles": self.contact_waits,
             "swing_target_frozen_cycles": self.targets_frozen,
         }
 
-    @property
-    def swing_latched(self) -> Foot | None:
-        return self._swing
-
-    @property
-    def time_to_touchdown(self) -> float | None:
-        return None if self._t_touchdown is None else self._t_touchdown - self._t_now
-
-    _t_now = 0.0
-
-    # -- geometry ----------------------------------------------------------------------
-
     def sole_centre(self, pose: Pose2) -> tuple[float, float]:
         """World position of the sole centre of a foot at ``pose``."""
-        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
-        cx, cy = self._sole_c
-        return pose.x + c * cx - s * cy, pose.y + s * cx + c * cy
+        return self.stepping.sole_centre(pose)
 
     def _stance_centre(self, left: Pose2, right: Pose2) -> tuple[float, float]:
         lx, ly = self.sole_centre(left)
@@ -450,20 +359,20 @@ class PreviewControl(ComStage):
 
     def reference_knots(self, obs: Observation, t: float) -> list[tuple[float, float, float]]:
         """Breakpoints (t, x, y) of the piecewise-linear ZMP reference from the current state."""
-        p = self.params
+        p, s = self.params, self.stepping
         ds, T_step = p.double_support_time, p.step_time
-        placed = self.placed
+        placed = s.placed
         knots = [(self._t_hold, *self._hold)]
-        if self._mode == _STAND:
+        if s.mode == STAND:
             knots.append((self._t_hold + ds, *self._stance_centre(placed.left, placed.right)))
             return knots
-        swing = self._swing
+        swing = s.foot
         stance = [placed.left, placed.right]
         support = self.sole_centre(stance[swing.other])
-        knots.append((self._t_start + self._ds, *support))
-        t_end = self._t_touchdown
+        knots.append((s.t_start + self._ds, *support))
+        t_end = s.t_touchdown
         knots.append((t_end, *support))
-        stance[swing] = self._target_ik
+        stance[swing] = s.target_ik
         last_swing = swing
         t_horizon = t + p.preview_horizon
         lookahead = self.lookahead
@@ -496,7 +405,7 @@ class PreviewControl(ComStage):
         )
         self._t_samples = t
         self._replan_due = False
-        self._planned_target = self._target
+        self._planned_target = self.stepping.target
         self.replans += 1
 
     def reference_at(self, t: float) -> tuple[float, float]:
@@ -509,13 +418,13 @@ class PreviewControl(ComStage):
 
     # -- the law -----------------------------------------------------------------------
 
-    def _preview_sample(self, obs: Observation, t: float) -> None:
+    def _preview_sample(self, obs: Observation, com: ComState, t: float) -> None:
         p = self.params
         if (
             self._replan_due
             or self._samples is None
             or t - self._t_samples >= p.replan_period - 1e-9
-            or self._target != self._planned_target
+            or self.stepping.target != self._planned_target
         ):
             self._replan(obs, t)
         i = int(round((t - self._t_samples) / p.preview_period))
@@ -526,13 +435,39 @@ class PreviewControl(ComStage):
         now = self._samples[i]
         future = self._samples[i + 1 : i + 1 + n]
         preview = self._G_p @ future  # (2,)
-        ref = self.reference
         inv_zeta2 = 1.0 / (self.zeta * self.zeta)
         jerk = self.gains.jerk
-        for axis, (c, v) in enumerate(((ref.x, ref.vx), (ref.y, ref.vy))):
+        # the model's ZMP tracks the reference minus the CoP offset d: by translation
+        # invariance, the law on c + d
+        dx, dy = com.zmp_offset
+        for axis, (c, v) in enumerate(((com.x + dx, com.vx), (com.y + dy, com.vy))):
             a = self._acc[axis]
             self._err_sum[axis] += c - a * inv_zeta2 - now[axis]
             self._jerk[axis] = jerk(c, v, a, self._err_sum[axis], float(preview[axis]))
+
+    def law(self, obs: Observation, com: ComState, t: float) -> tuple[float, float]:
+        # the cart-table model's ZMP at mid-cycle, jerk held
+        h = self.dt
+        mid = []
+        for axis, (c, v) in enumerate(((com.x, com.vx), (com.y, com.vy))):
+            a, u = self._acc[axis], self._jerk[axis]
+            mid.append((c + 0.5 * v * h + 0.125 * a * h * h, a + 0.5 * u * h))
+        self._mid = (mid[0], mid[1])
+        zeta2 = self.zeta * self.zeta
+        dx, dy = com.zmp_offset  # the CoP: the model's ZMP plus d
+        return mid[0][0] - mid[0][1] / zeta2 + dx, mid[1][0] - mid[1][1] / zeta2 + dy
+
+    def integrate(self, com: ComState, z: tuple[float, float], zmp: tuple[float, float]) -> ComState:
+        h, zeta2 = self.dt, self.zeta * self.zeta
+        if zmp[0] != z[0] or zmp[1] != z[1]:
+            # anti-windup: the acceleration the saturated ZMP (the CoP, minus d) actually gives
+            for axis in (0, 1):
+                model = zmp[axis] - com.zmp_offset[axis]
+                self._acc[axis] = zeta2 * (self._mid[axis][0] - model) + 0.5 * self._jerk[axis] * h
+        else:
+            for axis in (0, 1):
+                self._acc[axis] += self._jerk[axis] * h
+        return super().integrate(com, z, zmp)
 
     # -- steps -------------------------------------------------------------------------
 
@@ -540,27 +475,39 @@ class PreviewControl(ComStage):
         """Start a step of ``foot`` at ``t``; the reference ramps from ``self._hold``."""
         p = self.params
         self._ds = p.start_double_support_time if from_rest else p.double_support_time
-        self._mode = _DOUBLE
         self._postponed = False
-        self._swing = foot
-        self._t_start = t
         self._t_hold = t
-        self._t_touchdown = t + p.step_time
+        self.stepping.begin(foot, t, t + p.step_time, t + self._ds)
         self._replan_due = True
 
     def _stand(self, t: float, hold: tuple[float, float]) -> None:
-        self._mode = _STAND
-        self._swing = None
-        self._t_touchdown = None
+        self.stepping.stand()
         self._hold = hold
         self._t_hold = t
         self._replan_due = True
 
+    def schedule(self, obs: Observation, plan: FootstepPlan, t: float) -> None:
+        self._schedule(obs, plan, t)
+        s = self.stepping
+        # the target commanded (IK's world), held once frozen
+        if s.mode != STAND and s.target is not None:
+            frozen = s.mode == SWING and s.t_touchdown - t <= self.params.freeze_time + 1e-9
+            if not (frozen and s.target_ik is not None):
+                s.aim(obs, s.target)
+        if self._k % self._every == 0:
+            self._preview_sample(obs, self._com, t)
+        self._k += 1
+
+    def step(self, obs: Observation, plan: FootstepPlan, com: ComState | None = None) -> Command:
+        self._com = com if com is not None else ComState.measured_from(obs)
+        return super().step(obs, plan, self._com)
+
     def _schedule(self, obs: Observation, plan: FootstepPlan, t: float) -> None:
         """Start, cancel or switch the step per the footstep plan (before lift-off)."""
+        s = self.stepping
         landed, self._landed = self._landed, None
         if (
-            self._mode == _STAND
+            s.mode == STAND
             and landed is not None
             and not obs.in_contact(landed)
             and t - self._t_hold < self.params.double_support_time
@@ -572,18 +519,18 @@ class PreviewControl(ComStage):
             self._landed = landed
             self.contact_waits += 1
             return
-        if self._mode == _SWING:
-            if plan.T_world_target is not None and plan.swing is self._swing:
-                if self._t_touchdown - t > self.params.freeze_time + 1e-9:
-                    self._target = plan.T_world_target
-                elif plan.T_world_target != self._target:
+        if s.mode == SWING:
+            if plan.T_world_target is not None and plan.swing is s.foot:
+                if s.t_touchdown - t > self.params.freeze_time + 1e-9:
+                    s.target = plan.T_world_target
+                elif plan.T_world_target != s.target:
                     self.targets_frozen += 1
             return
         if plan.swing is None or plan.T_world_target is None:
-            if self._mode == _DOUBLE:  # the plan withdrew the step
+            if s.mode == DOUBLE:  # the plan withdrew the step
                 self._stand(t, self.reference_at(t))
             return
-        if self._mode == _STAND:
+        if s.mode == STAND:
             # a new step starts from where the reference is now (the support sole of the
             # step that just landed, or on the way to / at the centre of the stance)
             from_rest = landed is None  # not right after a touchdown
@@ -591,140 +538,29 @@ class PreviewControl(ComStage):
                 self._hold = self.reference_at(t)
                 self._t_hold = t
             self._start_step(plan.swing, t, from_rest)
-        elif plan.swing is not self._swing:  # the plan switched feet before lift-off
+        elif plan.swing is not s.foot:  # the plan switched feet before lift-off
             self._hold = self.reference_at(t)
             self._start_step(plan.swing, t, self._ds == self.params.start_double_support_time)
-        self._target = plan.T_world_target
+        s.target = plan.T_world_target
 
-    def _liftoff(self, obs: Observation, t: float) -> None:
-        self._mode = _SWING
-        self._t_liftoff = t
-        self._swing_foot.start(self.placed[self._swing])
+    def may_lift_off(self, t: float) -> bool:
+        return t >= self.stepping.t_start + self._ds - 1e-9
+
+    def on_liftoff(self, t: float) -> None:
         self._replan_due = True
 
-    def _swing_motion(self, t: float) -> tuple[Pose2, float, bool]:
-        """Advance the swing foot one cycle; returns its pose, height and touchdown flag."""
-        progress = (t + self.dt - self._t_liftoff) / (self._t_touchdown - self._t_liftoff)
-        return self._swing_foot.advance(self._target_ik, self._t_touchdown - t, progress)
+    def on_postpone(self, t: float) -> None:
+        # wait one more cycle, keeping the swing duration
+        if not self._postponed:
+            self._postponed = True
+            self.liftoffs_postponed += 1
+        self.stepping.t_touchdown = t + self.dt + self.params.step_time - self._ds
 
-    # -- one cycle ---------------------------------------------------------------------
-
-    def _command_target(self, obs: Observation, t: float) -> None:
-        """The target in the IK's world (``target_relative``), held with the target once frozen."""
-        if self._mode == _STAND or self._target is None:
-            self._target_ik = None
-            return
-        if self._mode == _SWING and self._t_touchdown - t <= self.params.freeze_time + 1e-9:
-            if self._target_ik is not None:
-                return
-        if self._target_relative:
-            self._target_ik = self._worlds.target_to_commanded(obs, self._swing.other, self._target)
-        else:
-            self._target_ik = self._target
-
-    def step(self, obs: Observation, plan: FootstepPlan) -> Command:
-        ref = self.reference
-        relative = self._stance_relative
-        if relative:
-            ref.update(self._worlds.measured_state(obs, self._swing if self._mode == _SWING else None))
-        else:
-            ref.update(obs)
-        t = obs.t
-        self._t_now = t
-        h = self.dt
-        self._schedule(obs, plan, t)
-        self._command_target(obs, t)
-        if self._k % self._every == 0:
-            self._preview_sample(obs, t)
-        self._k += 1
-        # ZMP of the cart-table model at mid-cycle, jerk held
-        zeta2 = self.zeta * self.zeta
-        mid = []
-        for axis, (c, v) in enumerate(((ref.x, ref.vx), (ref.y, ref.vy))):
-            a, u = self._acc[axis], self._jerk[axis]
-            a_mid = a + 0.5 * u * h
-            c_mid = c + 0.5 * v * h + 0.125 * a * h * h
-            mid.append((c_mid, a_mid))
-        zx = mid[0][0] - mid[0][1] / zeta2
-        zy = mid[1][0] - mid[1][1] / zeta2
-        # with stance_relative the ZMP lives in the IK's world, the feet where they were placed
-        ground = self.placed.left, self.placed.right
-        if not relative:
-            ground = obs.T_world_left, obs.T_world_right
-        left, right = ground
-        sole = self._sole
-        if self._mode == _DOUBLE and t >= self._t_start + self._ds - 1e-9:
-            support = ground[self._swing.other]
-            if t - (self._t_start + self._ds) >= self.params.max_liftoff_wait - 1e-9:
-                self.liftoffs_forced += 1
-                self._liftoff(obs, t)
-            elif in_sole(support, sole, zx, zy, self.params.liftoff_margin):
-                self._liftoff(obs, t)
-            else:  # wait one more cycle, keeping the swing duration
-                if not self._postponed:
-                    self._postponed = True
-                    self.liftoffs_postponed += 1
-                self._t_touchdown = t + h + self.params.step_time - self._ds
-        # grounded feet are commanded where they were put down, not at their measured poses
-        T_world_left, T_world_right = self.placed.left, self.placed.right
-        z_left = z_right = 0.0
-        touchdown = False
-        phase = Phase.DOUBLE
-        if self._mode == _SWING:
-            support_foot = self._swing.other
-            T_world_support = ground[support_foot]
-            if in_sole(T_world_support, sole, zx, zy):
-                zmp = (zx, zy)
-            else:
-                zmp = clip_to_sole(T_world_support, sole, zx, zy)
-            pose, z, touchdown = self._swing_motion(t)
-            if self._swing is Foot.LEFT:
-                T_world_left, z_left = pose, z
-            else:
-                T_world_right, z_right = pose, z
-            phase = Phase.single(support_foot)
-        else:
-            zmp = project(support_polygon(left, right, sole), zx, zy)
-        if zmp[0] != zx or zmp[1] != zy:
-            self.saturated_cycles += 1
-            # anti-windup: the acceleration the saturated ZMP actually gives
-            for axis in (0, 1):
-                c_mid = mid[axis][0]
-                self._acc[axis] = zeta2 * (c_mid - zmp[axis]) + 0.5 * self._jerk[axis] * h
-        else:
-            for axis in (0, 1):
-                self._acc[axis] += self._jerk[axis] * h
-        ref.integrate(zmp)
-        com_x, com_y = ref.com_target()
-        swing = self._swing
-        stepping = self._mode != _STAND
-        command = Command(
-            phase=phase,
-            p_world_com=(com_x, com_y, self.robot.com_height),
-            v_world_com=(ref.vx, ref.vy, 0.0),
-            p_world_zmp=self._worlds.to_measured(obs, zmp) if relative else zmp,
-            T_world_left=T_world_left,
-            T_world_right=T_world_right,
-            z_left=z_left,
-            z_right=z_right,
-            swing=swing if stepping else plan.swing,
-            T_world_target=self._target if stepping else None,
-            time_to_touchdown=(self._t_touchdown - t) if stepping else None,
-            touchdown=touchdown,
-        )
-        if touchdown:
-            self.steps += 1
-            self.placed.put(swing, T_world_left if swing is Foot.LEFT else T_world_right)
-            support = self.sole_centre(self.placed[swing.other])
-            self._mode = _STAND
-            self._swing = None
-            self._t_touchdown = None
-            self._hold = support
-            self._t_hold = t + h
-            self._landed = swing
-            self._replan_due = True
-            self._worlds.clear_support()
-        return command
+    def on_touchdown(self, t: float, foot: Foot) -> None:
+        self._hold = self.sole_centre(self.stepping.placed[foot.other])
+        self._t_hold = t + self.dt
+        self._landed = foot
+        self._replan_due = True
 
 
 register_stack(

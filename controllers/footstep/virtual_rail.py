@@ -44,13 +44,13 @@ box as an extra constraint. If no rail point is both allowable and reachable, th
 the point of the box nearest to the unconstrained target (projected back into the region).
 As ``T`` shrinks the box shrinks around the point the capture point is heading to, so a late
 goal change moves the target only as far as the ZMP can still carry the COM. The capture
-point is the COM stage's own (its reference state, :meth:`ComStage.capture_point`) when it
+point is the COM stage's own (its planning state, :attr:`SteppingView.capture_point`) when it
 keeps one, else the measured one: on ``pybullet`` the measured capture point's noise made
 the box correct the target almost every cycle and the robot fell on paper_a at 7.3 s; with
 the reference it walks paper_a and paper_b.
 
 The swing foot bounds the set too: it moves along the cubic of (16) from its commanded state
-``(x, v)`` (the COM stage's :meth:`~controllers.base.ComStage.swing_state`), whose
+``(x, v)`` (the COM stage's :class:`~controllers.types.SteppingView`), whose
 acceleration is linear in time, ``6 e / T^2 - 4 v / T`` at the start and
 ``-6 e / T^2 + 2 v / T`` at touchdown for a landing ``e`` away. Bounding it by ``A``
 (``swing_max_acceleration`` per horizontal world axis, ``swing_max_yaw_acceleration`` in
@@ -83,7 +83,7 @@ from controllers.geometry import halfplanes, is_convex_ccw, project
 from controllers.params import ParameterError, param
 from controllers.registry import FOOTSTEP_STAGES
 from controllers.swing import reach_interval
-from controllers.types import Foot, FootstepPlan, Observation, Pose2, mid_pose, wrap_angle
+from controllers.types import Foot, FootstepPlan, Observation, Pose2, SteppingView, mid_pose, wrap_angle
 from robots import RobotDescription
 
 
@@ -238,7 +238,7 @@ class VirtualRail(FootstepStage):
         self.w = params.rail_half_width if params.rail_half_width is not None else robot.rail_half_width
         polygon = params.region if params.region is not None else robot.step_region
         yaw_range = (
-            tuple(math.radians(a) for a in params.region_yaw)
+            params.region_yaw
             if params.region_yaw is not None
             else robot.step_yaw_range
         )
@@ -262,11 +262,11 @@ class VirtualRail(FootstepStage):
             )
         self._zmp_box = (sole.x_min + m, sole.x_max - m, sole.y_min + m, sole.y_max - m)
         self._zeta = robot.zeta
-        self._max_yaw_acceleration = math.radians(params.swing_max_yaw_acceleration)
+        self._max_yaw_acceleration = params.swing_max_yaw_acceleration
         self.constrained = 0  # cycles whose target the time-aware region moved
         self._tol = params.goal_tolerance
-        self._tol_yaw = math.radians(params.goal_tolerance_yaw)
-        self._deadband_yaw = math.radians(params.stance_deadband_yaw)
+        self._tol_yaw = params.goal_tolerance_yaw
+        self._deadband_yaw = params.stance_deadband_yaw
         self._anchor: list[Pose2 | None] = [None, None]
         self._cache_key: tuple | None = None
         self._cache_plan: FootstepPlan | None = None
@@ -446,13 +446,8 @@ class VirtualRail(FootstepStage):
             if dist > self.params.stance_deadband or dyaw > self._deadband_yaw:
                 self._anchor[foot] = pose
 
-    def plan(
-        self,
-        obs: Observation,
-        goal: Pose2,
-        swing_latched: Foot | None,
-        time_to_touchdown: float | None,
-    ) -> FootstepPlan:
+    def plan(self, obs: Observation, goal: Pose2, view: SteppingView) -> FootstepPlan:
+        swing_latched, time_to_touchdown = view.swing_latched, view.time_to_touchdown
         self._update_anchors(obs, swing_latched)
         self._goal = goal
         left, right = self._anchor
@@ -473,7 +468,7 @@ class VirtualRail(FootstepStage):
             self._cache_key, self._cache_plan = key, plan
             self.evaluations += 1
         if self.params.time_aware and time_to_touchdown is not None and swing_latched is not None:
-            xi = self.com_stage.capture_point() if self.com_stage is not None else None
+            xi = view.capture_point
             if xi is None:  # no COM stage state: the measured capture point
                 zeta = self._zeta
                 xi = (
@@ -485,7 +480,7 @@ class VirtualRail(FootstepStage):
             # the COM stage's time is the last cycle's: from now on, one cycle less
             remaining = max(time_to_touchdown - self.dt, 0.0)
             box = self.reachable_box(stance[swing.other], swing, xi, remaining)
-            reach = self.swing_reach(swing, stance[swing], remaining)
+            reach = self.swing_reach(swing, stance[swing], remaining, view)
             if not (
                 self.centre_in_box(stance[swing.other], plan.T_world_target, swing, box)
                 and reach.contains(plan.T_world_target)
@@ -511,16 +506,18 @@ class VirtualRail(FootstepStage):
             by = (-by[1], -by[0])
         return bx[0], bx[1], by[0], by[1]
 
-    def swing_reach(self, swing: Foot, resting: Pose2, remaining: float) -> SwingReach:
+    def swing_reach(
+        self, swing: Foot, resting: Pose2, remaining: float, view: SteppingView | None = None
+    ) -> SwingReach:
         """Targets the swing foot can land on in ``remaining`` [s] within its acceleration bounds.
 
-        From the COM stage's commanded swing-foot state when that foot is in the air, else
-        (no COM stage, or one that reports no swing state) from ``resting``, at rest.
+        From the COM stage's commanded swing-foot state when that foot is in the air (``view``),
+        else from ``resting``, at rest.
         """
-        state = None
-        if self.com_stage is not None and self.com_stage.swing_latched is swing:
-            state = self.com_stage.swing_state()
-        pose, (vx, vy, vyaw) = state if state is not None else (resting, (0.0, 0.0, 0.0))
+        if view is not None and view.swing_latched is swing and view.swing_pose is not None:
+            pose, (vx, vy, vyaw) = view.swing_pose, view.swing_rates
+        else:
+            pose, (vx, vy, vyaw) = resting, (0.0, 0.0, 0.0)
         a, a_yaw = self.params.swing_max_acceleration, self._max_yaw_acceleration
         x_lo, x_hi = reach_interval(pose.x, vx, remaining, a)
         y_lo, y_hi = reach_interval(pose.y, vy, remaining, a)

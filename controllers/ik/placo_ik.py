@@ -17,7 +17,7 @@ robot already is, leaving the servo no error to act on, and it would feed contac
 vibration and servo lag back into the targets every cycle. Integrating from its own
 solution, the IK is a kinematic reference model that the servos track, consistent with the
 COM reference the locomotion stage integrates; the measured state enters the loop through
-the locomotion stage's feedback scheme (:mod:`controllers.com.reference`). The feet on the
+the stabilizer (:mod:`controllers.stabilizer`). The feet on the
 ground are commanded where they were put down (``zmp-stepping`` holds them), not at their
 measured poses: fed back every cycle, a loaded foot's measured pose closes a loop through
 the servos that vibrated in double support on ``pybullet`` (desired-vs-measured ZMP RMS over

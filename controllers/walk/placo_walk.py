@@ -37,20 +37,11 @@ where they were put down (:class:`~controllers.base.PlacedFeet`: PlaCo's footste
 walks are planned from the placed feet), not at their measured poses. PlaCo plans open
 loop from its own COM state; on a plant whose COM obeys the COM-ZMP model, the ZMP alone
 would let numerical drift grow as ``exp(zeta t)``. The commanded ZMP therefore adds the
-usual DCM tracking term ``z = z_traj + k (xi - xi_traj)`` on the COM state of a
-:class:`~controllers.com.reference.ComReference` (the ``feedback`` scheme: the measured
-state, or a reference pulled towards it), which is integrated with that ZMP and is the
-COM target given to the IK: on a position-servoed robot (``pybullet``) the correction acts
-through the COM target, the only thing the IK follows (before, the IK got PlaCo's COM and
-the correction only changed the recorded ZMP, so ``dcm_gain`` changed nothing there).
-``dcm_gain`` ``k`` > 1 makes the DCM error decay at ``zeta (k - 1)``; 0 plays PlaCo's ZMP
-open loop. With ``blend``, the pull ``b`` towards the measured state and that decay balance
-at a reference-to-trajectory DCM error of about ``b / (zeta dt (k - 1))`` times the
-measured-to-reference one (a servo lag of a few mm): hence ``k = 3`` and ``b = 0.005`` here
-(with the 0.02 that suits zmp-stepping and ``k = 2`` the error reached 2 cm and the trunk
-tilted 25 deg on pybullet paper_a; k 3-5 with b 0.005-0.01 walked a, b and c). The ZMP is
-saturated into the current support
-polygon (counted).
+usual DCM tracking term ``z = z_traj + k (xi - xi_traj)`` on the stabilizer's COM state,
+which is integrated with that ZMP (minus the stabilizer's momentum offset) and is the COM
+target given to the IK. ``dcm_gain`` ``k`` > 1 makes the DCM error decay at
+``zeta (k - 1)``; 0 plays PlaCo's ZMP open loop. The ZMP is saturated into the current
+support polygon of the placed feet (counted).
 
 PlaCo prints from C++ (e.g. a warning about head frames when the robot loads); the
 constructor and the planning calls run with file descriptors 1 and 2 sent to /dev/null.
@@ -66,12 +57,12 @@ import numpy as np
 import placo
 
 from controllers.base import LocomotionStage, PlacedFeet
-from controllers.com.reference import ComReference, FeedbackParams
 from controllers.geometry import clip_to_sole, in_sole, project, support_polygon
+from controllers.lipm import LipmStepper
 from controllers.params import ControllerError, ParameterError, param
 from controllers.quiet import silenced_fds
 from controllers.registry import LOCOMOTION_STAGES
-from controllers.types import Command, Foot, Observation, Phase, Pose2, mid_pose, wrap_angle
+from controllers.types import Command, ComState, Foot, Observation, Phase, Pose2, mid_pose, wrap_angle
 from robots import GRAVITY, RobotDescription
 
 _SIDE = {Foot.LEFT: placo.HumanoidRobot_Side.left, Foot.RIGHT: placo.HumanoidRobot_Side.right}
@@ -92,12 +83,8 @@ def planar(T: np.ndarray) -> tuple[Pose2, float]:
 
 
 @dataclass(frozen=True)
-class PlacoWalkParams(FeedbackParams):
-    """Parameters of the PlaCo walk (PlaCo's ``HumanoidParameters``, scaled to the robot).
-
-    The feedback settings (first) choose the COM state the DCM tracking term reads, see
-    :mod:`controllers.com.reference`.
-    """
+class PlacoWalkParams:
+    """Parameters of the PlaCo walk (PlaCo's ``HumanoidParameters``, scaled to the robot)."""
 
     single_support_time: float = param(0.7, "s", "single support duration (a step lasts ss + ds)", gt=0.0)
     double_support_time: float = param(0.1, "s", "double support between steps", ge=0.0)
@@ -118,9 +105,6 @@ class PlacoWalkParams(FeedbackParams):
     swing_height: float | None = param(None, "m", "walk_foot_height; default: the robot's", ge=0.0)
     foot_rise_ratio: float = param(0.2, "-", "walk_foot_rise_ratio of PlaCo's swing", ge=0.0, le=1.0)
     dcm_gain: float = param(3.0, "-", "k in z = z_traj + k (xi - xi_traj) (0: PlaCo's ZMP open loop)", ge=0.0)
-    blend_gain: float = param(
-        0.005, "-", "share of the measured-minus-reference error removed per cycle (blend)", ge=0.0, le=1.0
-    )
     replan_period: float = param(
         0.0, "s", "also re-plan periodically toward the same goal (0: only on goal changes)", ge=0.0
     )
@@ -155,7 +139,7 @@ class PlacoWalk(LocomotionStage):
         self.w = robot.rail_half_width
         self.zeta = math.sqrt(GRAVITY / robot.com_height)
         self._sole = robot.sole
-        self._tol_yaw = math.radians(params.goal_tolerance_yaw)
+        self._tol_yaw = params.goal_tolerance_yaw
         self.sub_timings_ns = {"placo_plan": 0, "placo_sample": 0}
         self._reset_state()
 
@@ -179,7 +163,7 @@ class PlacoWalk(LocomotionStage):
         hp.walk_max_dx_forward = p.max_step_forward
         hp.walk_max_dx_backward = p.max_step_backward
         hp.walk_max_dy = p.max_step_lateral
-        hp.walk_max_dtheta = math.radians(p.max_step_yaw)
+        hp.walk_max_dtheta = p.max_step_yaw
         hp.zmp_margin = p.zmp_margin
         hp.zmp_reference_weight = p.zmp_reference_weight
         return hp
@@ -209,12 +193,11 @@ class PlacoWalk(LocomotionStage):
             "zmp_saturated_cycles": 0,
         }
         self.plan_times_ms: list[float] = []
-        self.reference = ComReference.from_params(self.params, self.zeta, self.dt)
+        self._lipm = LipmStepper(self.zeta, self.dt)
         self.placed = PlacedFeet()  # where the feet were put down (commanded there)
 
     def reset(self, obs: Observation) -> None:
         self._reset_state()
-        self.reference.reset(obs)
         self.placed.reset(obs)
         self._com_rest = (obs.p_world_com[0], obs.p_world_com[1])
 
@@ -268,7 +251,7 @@ class PlacoWalk(LocomotionStage):
             supports = placo.FootstepsPlanner.make_supports(
                 footsteps, t, True, self.parameters.has_double_support(), True
             )
-            ref = self.reference
+            ref = self._com_now
             com = np.array([ref.x, ref.y, self.robot.com_height])
             try:
                 self.trajectory = self.wpg.plan(supports, com, t)
@@ -357,22 +340,23 @@ class PlacoWalk(LocomotionStage):
         side = traj.support_side(t)
         return Phase.LEFT_SUPPORT if side == _SIDE[Foot.LEFT] else Phase.RIGHT_SUPPORT
 
-    def step(self, obs: Observation, goal: Pose2) -> Command:
+    def step(self, obs: Observation, goal: Pose2, com: ComState | None = None) -> Command:
+        if com is None:
+            com = ComState.measured_from(obs)
         clock = time.perf_counter_ns
         t0 = clock()
         t = obs.t
         h = self.dt
-        ref = self.reference
-        ref.update(obs)
+        self._com_now = com
         self._update_plan(obs, goal, t)
         t1 = clock()
         if t1 - t0 > 1_000_000:
             self.plan_times_ms.append((t1 - t0) / 1e6)
         traj = self.trajectory
-        left, right = obs.T_world_left, obs.T_world_right
+        left, right = self.placed.left, self.placed.right
         zeta = self.zeta
         if traj is None or t >= traj.t_end:
-            command = self._stand(obs)
+            command = self._stand(obs, com)
         else:
             t_end = min(t + h, traj.t_end)
             phase = self._phase(t + 0.5 * h)
@@ -410,17 +394,16 @@ class PlacoWalk(LocomotionStage):
             # reference is integrated with the commanded ZMP and is the IK's COM target
             c0 = traj.get_p_world_CoM(t)
             v0 = traj.get_v_world_CoM(t)
-            xi_x, xi_y = ref.capture_point()
+            xi_x, xi_y = com.capture_point(zeta)
             ex = xi_x - (c0[0] + v0[0] / zeta)
             ey = xi_y - (c0[1] + v0[1] / zeta)
             zx, zy = float(z_traj[0]) + k * ex, float(z_traj[1]) + k * ey
             zmp = self._saturate(support, left, right, zx, zy)
-            ref.integrate(zmp)
-            com_x, com_y = ref.com_target()
+            (com_x, vx), (com_y, vy) = self._next_com(com, zmp)
             command = Command(
                 phase=phase,
                 p_world_com=(com_x, com_y, self.robot.com_height),
-                v_world_com=(ref.vx, ref.vy, 0.0),
+                v_world_com=(vx, vy, 0.0),
                 p_world_zmp=zmp,
                 T_world_left=T_left,
                 T_world_right=T_right,
@@ -439,6 +422,13 @@ class PlacoWalk(LocomotionStage):
         self.sub_timings_ns["placo_sample"] = t2 - t1
         return command
 
+    def _next_com(
+        self, com: ComState, zmp: tuple[float, float]
+    ) -> tuple[tuple[float, float], tuple[float, float]]:
+        """The reference after the cycle: the LIPM under the CoP minus the legs' offset."""
+        dx, dy = com.zmp_offset
+        return self._lipm.step(com.x, com.vx, zmp[0] - dx), self._lipm.step(com.y, com.vy, zmp[1] - dy)
+
     def _saturate(self, support: Foot | None, left: Pose2, right: Pose2, zx: float, zy: float):
         sole = self._sole
         if support is None:
@@ -450,21 +440,19 @@ class PlacoWalk(LocomotionStage):
             self.counts["zmp_saturated_cycles"] += 1
         return zmp
 
-    def _stand(self, obs: Observation) -> Command:
+    def _stand(self, obs: Observation, com: ComState) -> Command:
         """No walk under way: hold the COM where the last walk left it (DCM regulator)."""
         cx, cy = self._com_rest if self._com_rest is not None else obs.p_world_com[:2]
         k = max(self.params.dcm_gain, 2.0)
-        ref = self.reference
-        xi_x, xi_y = ref.capture_point()
+        xi_x, xi_y = com.capture_point(self.zeta)
         zmp = self._saturate(
-            None, obs.T_world_left, obs.T_world_right, cx + k * (xi_x - cx), cy + k * (xi_y - cy)
+            None, self.placed.left, self.placed.right, cx + k * (xi_x - cx), cy + k * (xi_y - cy)
         )
-        ref.integrate(zmp)
-        com_x, com_y = ref.com_target()
+        (com_x, vx), (com_y, vy) = self._next_com(com, zmp)
         return Command(
             phase=Phase.DOUBLE,
             p_world_com=(com_x, com_y, self.robot.com_height),
-            v_world_com=(ref.vx, ref.vy, 0.0),
+            v_world_com=(vx, vy, 0.0),
             p_world_zmp=zmp,
             T_world_left=self.placed.left,
             T_world_right=self.placed.right,

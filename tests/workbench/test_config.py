@@ -9,7 +9,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from workbench.config import SECTIONS, build_config, load_config, parse_value, resolve_suggestions
+from workbench.config import SECTIONS, build_config, load_config, parse_value
 from workbench.errors import ConfigError
 
 SCENARIO = ["scenario.duration=2", "scenario.goals=[{t=0,x=0.1,y=0,yaw=0}]"]
@@ -23,19 +23,68 @@ def test_defaults_are_the_paper_stack():
     assert config.dt == 0.001
 
 
-def test_qualified_suggestions_apply_to_their_kind_only():
-    """A suggestion KIND.KEY applies to locomotion.kind KIND, over a plain KEY, and to no other kind."""
-    suggestions = {"weight_zmp": 1.0, "herdt-mpc.weight_zmp": 0.1, "feedback": "blend"}
-    assert resolve_suggestions("herdt-mpc", suggestions) == {"weight_zmp": 0.1, "feedback": "blend"}
-    assert resolve_suggestions("preview", suggestions) == {"weight_zmp": 1.0, "feedback": "blend"}
+def test_the_plant_and_robot_profile_applies_and_is_recorded():
+    """pybullet + mighty takes its profile: the stabilizer and the lifecycle settings, recorded."""
+    config = load_config(None, [*SCENARIO, "plant.kind=pybullet"])
+    assert config.profile == "pybullet-mighty"
+    assert config.stabilizer.kind == "blend" and config.stabilizer.params.blend_gain == 0.02
+    assert config.stabilizer.params.momentum_gain == 1.0
+    assert config.locomotion["zmp-stepping"]["liftoff_margin"] == pytest.approx(0.015)
+    assert config.to_dict()["profile"] == {"name": "pybullet-mighty"}
+    lipm = load_config(None, [*SCENARIO, "plant.kind=lipm"])
+    assert lipm.profile == "lipm-mighty" and lipm.stabilizer.kind == "measured"
 
 
-@pytest.mark.parametrize(("kind", "weight"), [("herdt-mpc", 10.0), ("preview", None)])
-def test_pybullet_suggests_the_herdt_zmp_weight_to_herdt_only(kind, weight):
-    """On pybullet herdt-mpc takes the plant's weight_zmp; preview (another weight_zmp) does not."""
-    config = load_config(None, [*SCENARIO, "plant.kind=pybullet", f"locomotion.kind={kind}"])
-    assert config.locomotion.get("weight_zmp") == weight
-    assert config.locomotion["feedback"] == "blend"  # a plain suggestion reaches both
+def test_the_user_overrides_the_profile_and_may_drop_it():
+    """A --set value wins over the profile; profile.name = none applies none; a bad name lists the valid."""
+    config = load_config(
+        None,
+        [*SCENARIO, "plant.kind=pybullet", "profile.name=pybullet-mighty-no-momentum", "stabilizer.kind=dcm"],
+    )
+    assert config.stabilizer.kind == "dcm" and config.profile == "pybullet-mighty-no-momentum"
+    assert config.stabilizer.params.momentum_gain == 0.0  # the profile's common key still applies
+    flat = load_config(None, [*SCENARIO, "plant.kind=pybullet", "stabilizer.blend_gain=0.04"])
+    assert flat.stabilizer.params.blend_gain == 0.04  # a flat key of the user wins over the profile's table
+    none = load_config(None, [*SCENARIO, "plant.kind=pybullet", "profile.name=none"])
+    assert none.profile == "" and none.stabilizer.kind == "measured"
+    with pytest.raises(ConfigError, match="profile.name = 'bogus'.*valid: auto, none, .*pybullet-mighty"):
+        load_config(None, [*SCENARIO, "profile.name=bogus"])
+
+
+def test_a_profile_table_reaches_only_its_stage():
+    """The profile's [locomotion.preview] does not reach rail-zmp, whose stages do not include preview."""
+    config = load_config(None, [*SCENARIO, "plant.kind=pybullet", "locomotion.kind=rail-zmp"])
+    assert "preview" not in config.locomotion and "zmp-stepping" in config.locomotion
+    preview = load_config(None, [*SCENARIO, "plant.kind=pybullet", "locomotion.kind=preview"])
+    assert preview.locomotion["preview"]["liftoff_margin"] == pytest.approx(0.015)
+
+
+def test_a_key_two_stages_declare_is_an_error_naming_both():
+    """freeze_time is declared by virtual-rail and preview: flat, it is refused; per stage, it is taken."""
+    with pytest.raises(
+        ConfigError, match="declared by virtual-rail and preview.*locomotion.virtual-rail.freeze_time"
+    ):
+        load_config(
+            None, [*SCENARIO, "plant.kind=lipm", "locomotion.kind=preview", "locomotion.freeze_time=0.1"]
+        )
+    config = load_config(
+        None, [*SCENARIO, "plant.kind=lipm", "locomotion.kind=preview", "locomotion.preview.freeze_time=0.05"]
+    )
+    assert config.locomotion["preview"]["freeze_time"] == 0.05
+
+
+def test_a_stage_table_of_a_stage_not_in_the_run_is_an_error():
+    """[locomotion.preview] with rail-zmp names the stages of the run."""
+    with pytest.raises(ConfigError, match="locomotion.preview: not a stage of locomotion.kind 'rail-zmp'"):
+        load_config(None, [*SCENARIO, "plant.kind=lipm", "locomotion.preview.step_time=0.9"])
+
+
+def test_a_former_feedback_key_points_to_the_stabilizer():
+    """locomotion.feedback and locomotion.blend_gain say where they went."""
+    with pytest.raises(ConfigError, match="stabilizer.kind"):
+        load_config(None, [*SCENARIO, "locomotion.feedback=blend"])
+    with pytest.raises(ConfigError, match="a setting of the stabilizer: stabilizer.blend_gain"):
+        load_config(None, [*SCENARIO, "locomotion.blend_gain=0.1"])
 
 
 def test_set_reads_toml_values_and_bare_words():
@@ -52,7 +101,7 @@ def test_set_overrides_file(tmp_path):
     path.write_text(
         "[locomotion]\nstep_time = 0.7\n[scenario]\nduration = 2.0\ngoals = [{t = 0, x = 0.1, y = 0}]\n"
     )
-    config = load_config(path, ["locomotion.step_time=0.9"])
+    config = load_config(path, ["locomotion.step_time=0.9", "plant.kind=lipm"])
     assert config.locomotion["step_time"] == 0.9
 
 
@@ -69,7 +118,7 @@ def test_set_overrides_file(tmp_path):
         (["locomotion.step_time=nan"], "finite"),
         (["locomotion.step_time=inf"], "finite"),
         (["locomotion.step_time=fast"], "expected a number"),
-        (["locomotion.feedback=psychic"], "valid choices: measured"),
+        (["stabilizer.kind=psychic"], "valid: measured"),
         (["locomotion.footstep=teleport"], "valid: virtual-rail"),
         (["scenario.duration=-1"], "must be > 0"),
         (["scenario.goals=[{t=0,x=nan,y=0}]"], "finite"),

@@ -115,7 +115,7 @@ class _NoProgress:
         due = self.due
 
         class Stand(LocomotionStage):
-            def step(self, obs, goal):
+            def step(self, obs, goal, state=None):
                 com = obs.p_world_com
                 return Command(
                     Phase.DOUBLE, com, (0.0, 0.0, 0.0), (com[0], com[1]),

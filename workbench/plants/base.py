@@ -35,9 +35,6 @@ class Plant(ABC):
     summary: ClassVar[str] = ""
     takes_joint_targets: ClassVar[bool] = False  # whether step() needs IK output
     default_ik: ClassVar[str] = "none"
-    # locomotion settings this plant suggests when the configuration leaves them unset
-    # (applied only to keys the locomotion stages declare), e.g. the feedback scheme
-    locomotion_defaults: ClassVar[dict[str, Any]] = {}
 
     def __init__(self, params: Any, robot: RobotDescription, dt: float) -> None:
         self.params = params

@@ -139,35 +139,12 @@ class PybulletPlant(Plant):
     summary = "PyBullet forward dynamics, position-servoed joints, measured COM/CoP/contacts"
     takes_joint_targets = True
     default_ik = "placo"
-    # The measured state is not the model's own: the COM stage integrates a reference COM
-    # pulled 2 % a cycle towards the measured one (``blend``, the scheme that walked every
-    # paper scenario here; ``measured`` falls within seconds; on paper_a ``reference`` and
-    # ``admittance`` walk with 54 and 61 mm ZMP RMS against 19 mm), and lifts off only once
-    # the law's ZMP is 15 mm inside
-    # the support sole (at the edge, the foot rolls as it takes the whole weight). The law
-    # compensates the legs' angular-momentum CoP offset -dL/dt/(m g) (``momentum_gain``):
-    # on paper_a the ZMP RMS falls from 17.7 to 8.8 mm (paper_b 13.4 to 7.9 mm).
-    # herdt-mpc centres its ZMP in the soles (``weight_zmp`` 10 against Herdt's 1e-6, the
-    # velocity weight 1): with Herdt's weight its ZMP sits at the sole margins and moves
-    # 10-15 cm within each 0.1 s double support, and mighty fell on paper_a at 6.0 s, G1 at
-    # 4.5 s; with 3 to 100 both walk paper_a/b/c (module docstring of controllers.mpc.herdt).
-    # Qualified by the stage: preview's weight_zmp is another weight.
-    # preview pulls its reference 4 % a cycle (with its stance_relative/target_relative
-    # mapping): at 2 % it fell on paper_a (3.8 s) and paper_b (8.2 s), at 4-5 % both walk,
-    # at 6 % paper_a fell (module docstring of controllers.com.preview).
-    locomotion_defaults = {
-        "feedback": "blend",
-        "liftoff_margin": 0.015,
-        "momentum_gain": 1.0,
-        "herdt-mpc.weight_zmp": 10.0,
-        "preview.blend_gain": 0.04,
-    }
 
     def __init__(self, params: PybulletParams, robot: RobotDescription, dt: float) -> None:
         super().__init__(params, robot, dt)
         if robot.urdf is None or not robot.joint_names:
             raise RunError(f"robot {robot.name!r} has no full model; the pybullet plant needs a URDF")
-        self._max_tilt = math.radians(params.max_trunk_tilt)
+        self._max_tilt = params.max_trunk_tilt
         self._bullet = _Bullet(params.gui)
         cid = self._bullet.cid
         self.cid = cid

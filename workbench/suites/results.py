@@ -32,7 +32,7 @@ from workbench.loop import TRACE_COLUMNS
 
 RESULTS_NAME = "results.csv"
 COLUMNS = (
-    "run_id", "suite", "stack", "plant", "ik", "robot", "scenario", "seed", "params",
+    "run_id", "suite", "stack", "stabilizer", "profile", "plant", "ik", "robot", "scenario", "seed", "params",
     "outcome", "success", "reason",
     "fell", "fall_time_s", "fall_reason", "stall_time_s", "goal_reached", "time_to_reach_s", "steps",
     "goal_error_m", "goal_error_deg", "zmp_tracking_rms_m",
@@ -46,8 +46,8 @@ JSON_COLUMNS = ("params", "timing_us", "stats")
 BOOL_COLUMNS = ("success", "fell", "goal_reached")
 INT_COLUMNS = ("seed", "steps", "push_phase")
 TEXT_COLUMNS = (
-    "run_id", "suite", "stack", "plant", "ik", "robot", "scenario", "outcome", "reason",
-    "fall_reason", "worker", "finished_at", "workbench_version",
+    "run_id", "suite", "stack", "stabilizer", "profile", "plant", "ik", "robot", "scenario", "outcome",
+    "reason", "fall_reason", "worker", "finished_at", "workbench_version",
 )  # fmt: skip
 
 

@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from controllers.registry import LOCOMOTION_STAGES
-from controllers.stacks import STACKS, locomotion_names, split_settings
+from controllers.stacks import STACKS, locomotion_names, split_settings, stage_kinds
 from workbench.config import SECTIONS, RunConfig, apply_override, build_config, parse_value, read_toml
 from workbench.errors import ConfigError
 from workbench.paths import resolve_config, suite_files
@@ -306,9 +306,8 @@ def canonical_config(config: RunConfig, seed: int) -> dict[str, Any]:
     """Every parameter of a run, defaults included, as plain JSON-able data."""
     roles = split_settings(config.locomotion_kind, config.locomotion)
     locomotion: dict[str, Any] = {"kind": config.locomotion_kind}
-    for key in ("footstep", "com"):
-        if key in config.locomotion:
-            locomotion[key] = config.locomotion[key]
+    for role, stage in stage_kinds(config.locomotion_kind, config.locomotion).items():
+        locomotion[role] = stage
     for role, params in roles.items():
         locomotion[f"{role}_params"] = dataclasses.asdict(params)
     scenario = scenario_to_dict(config.scenario)
@@ -317,6 +316,7 @@ def canonical_config(config: RunConfig, seed: int) -> dict[str, Any]:
         "robot": dict(config.to_dict()["robot"]),
         "plant": {"kind": config.plant.kind, **dataclasses.asdict(config.plant.params)},
         "ik": {"kind": config.ik.kind, **dataclasses.asdict(config.ik.params)},
+        "stabilizer": {"kind": config.stabilizer.kind, **dataclasses.asdict(config.stabilizer.params)},
         "locomotion": locomotion,
         "scenario": scenario,
         "seed": seed,

@@ -70,6 +70,8 @@ def _base_row(spec: RunSpec, config: RunConfig | None) -> dict[str, Any]:
         "run_id": spec.run_id,
         "suite": spec.suite,
         "stack": spec.stack,
+        "stabilizer": config.stabilizer.kind if config is not None else None,
+        "profile": config.profile if config is not None else None,
         "plant": spec.plant,
         "ik": config.ik.kind if config is not None else spec.tables.get("ik", {}).get("kind"),
         "robot": spec.robot,

@@ -141,9 +141,9 @@ def test_preview_stack_walks_the_paper_scenarios(scenario):
 
 @pytest.mark.parametrize("feedback", ["reference", "blend", "admittance"])
 def test_feedback_schemes_walk(feedback):
-    """The other feedback schemes of ComReference work in preview control too."""
+    """The other stabilizer kinds work under preview control on lipm too."""
     _, _, summary = run_lipm(
-        "locomotion.kind=preview", f"locomotion.feedback={feedback}", path=f"{SCENARIOS}/paper_a.toml"
+        "locomotion.kind=preview", f"stabilizer.kind={feedback}", path=f"{SCENARIOS}/paper_a.toml"
     )
     assert not summary["fell"] and summary["goal_error_m"] <= 0.03
 
@@ -157,7 +157,7 @@ def test_swing_foot_lands_on_target_and_alternates():
 
 
 def test_walks_on_pybullet_with_the_placo_ik():
-    """5 s of paper_a on pybullet: no fall, the plant's feedback reaches the stage, feet held."""
+    """5 s of paper_a on pybullet with its re-tuning profile: no fall, feet held where put down."""
     pytest.importorskip("pybullet")
     pytest.importorskip("placo")
     from workbench.config import load_config
@@ -166,9 +166,14 @@ def test_walks_on_pybullet_with_the_placo_ik():
 
     config = load_config(
         f"{SCENARIOS}/paper_a.toml",
-        ["plant.kind=pybullet", "locomotion.kind=preview", "scenario.duration=5.0"],
+        [
+            "plant.kind=pybullet",
+            "locomotion.kind=preview",
+            "scenario.duration=5.0",
+            "profile.name=pybullet-mighty-preview",
+        ],
     )
-    assert config.locomotion["feedback"] == "blend"  # the plant's suggestion, taken by the stage
+    assert config.stabilizer.kind == "blend" and config.stabilizer.params.blend_gain == 0.04
     result = simulate(config)
     summary = summarize(result, config)
     assert not summary["fell"], summary["fall_reason"]

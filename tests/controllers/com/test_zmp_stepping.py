@@ -79,7 +79,7 @@ def test_capture_point_lands_on_target_without_saturation(mighty):
     w = mighty.rail_half_width
     target = Pose2(0.05, w, 0.0)
     stage, plant, obs, command = _one_step(mighty, target, Foot.LEFT)
-    assert stage.saturated_cycles == 0
+    assert stage.stats()["zmp_saturated_cycles"] == 0
     cx, cy = stage.sole_centre(target)
     zeta = mighty.zeta
     xi = (obs.p_world_com[0] + obs.v_world_com[0] / zeta, obs.p_world_com[1] + obs.v_world_com[1] / zeta)
@@ -136,7 +136,8 @@ def test_feet_on_the_ground_are_commanded_where_they_were_put_down(mighty):
     w = mighty.rail_half_width
     plant = LipmPlant(LipmParams(), mighty, dt)
     obs = plant.reset(Pose2(0.0, w, 0.0), Pose2(0.0, -w, 0.0))
-    stage = ZmpStepping(ZmpSteppingParams(), mighty, dt)
+    # the target as given (not moved with the measured support foot, see the slip tests)
+    stage = ZmpStepping(ZmpSteppingParams(target_relative=False), mighty, dt)
     stage.reset(obs)
     target = Pose2(0.05, -w, 0.0)
     plan = FootstepPlan(Foot.RIGHT, target, 1.0)
@@ -163,7 +164,7 @@ def _landing_with_slipped_support(mighty, target_relative: bool):
     dt, w = 0.001, mighty.rail_half_width
     plant = LipmPlant(LipmParams(), mighty, dt)
     obs = plant.reset(Pose2(0.0, w, 0.0), Pose2(0.0, -w, 0.0))
-    com = ZmpStepping(ZmpSteppingParams(feedback="blend", target_relative=target_relative), mighty, dt)
+    com = ZmpStepping(ZmpSteppingParams(target_relative=target_relative), mighty, dt)
     com.reset(obs)
     placed = obs.T_world_right
     slipped = placed.compose(0.01, 0.005, math.radians(3.0))
@@ -174,7 +175,8 @@ def _landing_with_slipped_support(mighty, target_relative: bool):
         command = com.step(replace(obs, T_world_right=slipped), plan)
         if command.touchdown:
             return command.T_world_left, slipped, placed, target, state
-        state = com.swing_state()
+        view = com.view(None)
+        state = (view.swing_pose, view.swing_rates)
         obs = plant.step(command, None)
     raise AssertionError("no touchdown")
 
@@ -216,7 +218,7 @@ def test_liftoff_is_forced_when_the_capture_point_cannot_be_moved(mighty):
     for k in range(3000):
         obs.t = k * dt
         command = stage.step(obs, plan)
-        if stage.swing_latched is not None:
+        if stage.stepping.swing_latched is not None:
             t_liftoff = obs.t
             break
     expected = params.step_time - params.min_swing_time + params.max_liftoff_wait

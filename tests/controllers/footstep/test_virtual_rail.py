@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from controllers.footstep.virtual_rail import VirtualRail, VirtualRailParams
 from controllers.geometry import polygons_overlap, sole_polygon
 from controllers.params import ParameterError, build_params
-from controllers.types import Foot, Pose2, wrap_angle
+from controllers.types import Foot, Pose2, SteppingView, wrap_angle
 from tests.conftest import goals_toml, run_lipm
 
 
@@ -73,9 +73,9 @@ def test_goal_change_is_seen_in_the_same_cycle(rail, mighty):
     left, right = stance(mighty)
     obs = Observation(0.0, (0.0, 0.0, 0.26), (0.0, 0.0, 0.0), left, right, 0.0, 0.0, True, True)
     rail.reset(obs)
-    first = rail.plan(obs, Pose2(0.5, 0.0, 0.0), None, None)
-    again = rail.plan(obs, Pose2(0.5, 0.0, 0.0), None, None)
-    changed = rail.plan(obs, Pose2(-0.5, 0.0, 0.0), None, None)
+    first = rail.plan(obs, Pose2(0.5, 0.0, 0.0), SteppingView(None, None))
+    again = rail.plan(obs, Pose2(0.5, 0.0, 0.0), SteppingView(None, None))
+    changed = rail.plan(obs, Pose2(-0.5, 0.0, 0.0), SteppingView(None, None))
     assert again is first
     assert changed.T_world_target.x < 0.0 < first.T_world_target.x
 
@@ -184,13 +184,14 @@ def _late_retarget(mighty, new_target_of_box):
     plan = FootstepPlan(Foot.LEFT, Pose2(0.08, w, 0.0), 1.0)
     target = None
     while True:
-        if target is None and com.time_to_touchdown is not None and com.time_to_touchdown <= 0.15:
+        ttd = com.view(None).time_to_touchdown
+        if target is None and ttd is not None and ttd <= 0.15:
             zeta = mighty.zeta
             xi = (
                 obs.p_world_com[0] + obs.v_world_com[0] / zeta,
                 obs.p_world_com[1] + obs.v_world_com[1] / zeta,
             )
-            box = rail.reachable_box(obs.T_world_right, Foot.LEFT, xi, com.time_to_touchdown)
+            box = rail.reachable_box(obs.T_world_right, Foot.LEFT, xi, ttd)
             target = new_target_of_box(box, obs.T_world_right)
             plan = FootstepPlan(Foot.LEFT, target, 1.0)
         command = com.step(obs, plan)
@@ -249,17 +250,17 @@ def test_latched_swing_foot_grazing_the_floor_does_not_move_the_rails(rail, migh
     goal = Pose2(0.3, 0.0, 0.0)
     obs = Observation(0.0, (0.0, 0.0, 0.26), (0.0, 0.0, 0.0), left, right, 0.0, 0.0, True, True)
     rail.reset(obs)
-    plan = rail.plan(obs, goal, None, None)
+    plan = rail.plan(obs, goal, SteppingView(None, None))
     swing = plan.swing
     # the swing foot, half-way to its target, grazes the floor (contact) while latched
     half = Pose2(0.5 * (obs.foot(swing).x + plan.T_world_target.x), obs.foot(swing).y, 0.0)
     feet = (half, right) if swing is Foot.LEFT else (left, half)
     grazing = Observation(0.4, (0.0, 0.0, 0.26), (0.0, 0.0, 0.0), *feet, 0.0, 0.0, True, True)
-    latched = rail.plan(grazing, goal, swing, 0.4)
+    latched = rail.plan(grazing, goal, SteppingView(swing, 0.4))
     assert latched.swing is swing
     assert latched.T_world_target == plan.T_world_target
     # once it has landed (not latched any more) the same contact re-anchors the rails
-    landed = rail.plan(grazing, goal, None, None)
+    landed = rail.plan(grazing, goal, SteppingView(None, None))
     assert landed.T_world_target != plan.T_world_target
 
 
@@ -271,13 +272,16 @@ def test_freeze_time_holds_the_target_before_touchdown(mighty):
     left, right = stance(mighty)
     obs = Observation(0.0, (0.0, 0.0, 0.26), (0.0, 0.0, 0.0), left, right, 0.02, 0.0, False, True)
     rail.reset(obs)
-    early = rail.plan(obs, Pose2(0.5, 0.0, 0.0), Foot.LEFT, 0.3)
-    held = rail.plan(obs, Pose2(0.5, 0.0, 0.0), Foot.LEFT, 0.09)
-    late = rail.plan(obs, Pose2(0.0, 0.3, 0.0), Foot.LEFT, 0.05)
+    early = rail.plan(obs, Pose2(0.5, 0.0, 0.0), SteppingView(Foot.LEFT, 0.3))
+    held = rail.plan(obs, Pose2(0.5, 0.0, 0.0), SteppingView(Foot.LEFT, 0.09))
+    late = rail.plan(obs, Pose2(0.0, 0.3, 0.0), SteppingView(Foot.LEFT, 0.05))
     assert held.T_world_target == early.T_world_target == late.T_world_target
     moved = VirtualRail(VirtualRailParams(), mighty, 0.001)
     moved.reset(obs)
-    assert moved.plan(obs, Pose2(0.0, 0.3, 0.0), Foot.LEFT, 0.05).T_world_target != early.T_world_target
+    assert (
+        moved.plan(obs, Pose2(0.0, 0.3, 0.0), SteppingView(Foot.LEFT, 0.05)).T_world_target
+        != early.T_world_target
+    )
 
 
 def _peak_swing_acceleration(kind: str, t_change: float) -> float:

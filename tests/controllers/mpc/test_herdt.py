@@ -267,7 +267,7 @@ def test_terminal_capture_constraint_holds():
 
 
 def test_first_goal_of_paper_a_on_pybullet_with_the_placo_ik():
-    """2.5 s of paper_a on pybullet: no fall, plant suggestions taken, blended reference, feet held."""
+    """2.5 s of paper_a on pybullet under its re-tuning profile: no fall, blended reference, feet held."""
     pytest.importorskip("pybullet")
     pytest.importorskip("placo")
     from workbench.loop import simulate
@@ -275,11 +275,16 @@ def test_first_goal_of_paper_a_on_pybullet_with_the_placo_ik():
 
     config = load_config(
         str(resolve_config("paper_a")),
-        ["plant.kind=pybullet", "locomotion.kind=herdt-mpc", "scenario.duration=2.5"],
+        [
+            "plant.kind=pybullet",
+            "locomotion.kind=herdt-mpc",
+            "scenario.duration=2.5",
+            "profile.name=pybullet-mighty-herdt",
+        ],
     )
-    assert config.locomotion["feedback"] == "blend"  # the plant's suggestions, taken by the stage
-    assert config.locomotion["liftoff_margin"] == pytest.approx(0.015)
-    assert config.locomotion["weight_zmp"] == pytest.approx(10.0)
+    assert config.stabilizer.kind == "blend" and config.stabilizer.params.blend_gain == 0.005
+    assert config.locomotion["herdt-mpc"]["liftoff_margin"] == pytest.approx(0.015)
+    assert config.locomotion["herdt-mpc"]["weight_zmp"] == pytest.approx(10.0)
     result = simulate(config)
     summary = summarize(result, config)
     assert not summary["fell"], summary["fall_reason"]
@@ -348,18 +353,10 @@ def test_transfer_moves_the_zmp_reference_between_the_soles():
         assert 0.2 < along < 0.8, (j, along, support.share)
 
 
-@pytest.mark.parametrize(
-    ("robot", "duration", "feedback"),
-    [("mighty", 7.0, "blend"), ("g1", 6.0, "admittance")],
-)
-def test_walks_on_pybullet_with_the_plant_suggestions(robot, duration, feedback):
-    """herdt-mpc on pybullet with the suggested settings: no fall (Herdt's ZMP weight fell at 6.0 / 4.5 s)."""
+def test_walks_on_pybullet_with_its_re_tuning_profile():
+    """herdt-mpc walks paper_a on pybullet under pybullet-mighty-herdt (at Herdt's weights it falls)."""
     pytest.importorskip("pybullet")
     pytest.importorskip("placo")
-    from robots import ROBOTS, UNAVAILABLE_ROBOTS
-
-    if robot not in ROBOTS:
-        pytest.skip(UNAVAILABLE_ROBOTS.get(robot, f"robot {robot} unavailable"))
     from workbench.loop import simulate
     from workbench.metrics import summarize
 
@@ -367,13 +364,11 @@ def test_walks_on_pybullet_with_the_plant_suggestions(robot, duration, feedback)
         str(resolve_config("paper_a")),
         [
             "plant.kind=pybullet",
-            f"robot.kind={robot}",
             "locomotion.kind=herdt-mpc",
-            f"scenario.duration={duration}",
+            "scenario.duration=7.0",
+            "profile.name=pybullet-mighty-herdt",
         ],
     )
-    assert config.locomotion["weight_zmp"] == pytest.approx(10.0)  # the plant's, for herdt-mpc only
-    assert config.locomotion["feedback"] == feedback  # G1's suggestion wins over the plant's
     summary = summarize(simulate(config), config)
     assert not summary["fell"], (summary["fall_time_s"], summary["fall_reason"])
     assert summary["stats"]["touchdowns"] >= 6

@@ -110,7 +110,7 @@ def test_walks_on_pybullet_with_the_placo_ik():
         f"{SCENARIOS}/paper_a.toml",
         ["plant.kind=pybullet", "locomotion.kind=placo-walk", "scenario.duration=5.0"],
     )
-    assert config.locomotion["feedback"] == "blend"  # the plant's suggestion, taken by the stage
+    assert config.stabilizer.kind == "blend"  # the profile's stabilizer
     result = simulate(config)
     summary = summarize(result, config)
     assert not summary["fell"], summary["fall_reason"]

@@ -105,7 +105,7 @@ def test_short_walk_forward_does_not_fall():
         None,
         ["plant.kind=pybullet", "scenario.duration=4.5", "scenario.goals=[{t=0,x=0.15,y=0,yaw=0}]"],
     )
-    assert config.ik.kind == "placo" and config.locomotion["feedback"] == "blend"
+    assert config.ik.kind == "placo" and config.stabilizer.kind == "blend"
     result = simulate(config)
     summary = summarize(result, config)
     assert not summary["fell"], summary["fall_reason"]

@@ -37,8 +37,8 @@ class FaultyLocomotion(LocomotionStage):
     def reset(self, obs):
         self.inner.reset(obs)
 
-    def step(self, obs, goal):
-        command = self.inner.step(obs, goal)
+    def step(self, obs, goal, com=None):
+        command = self.inner.step(obs, goal, com)
         if obs.t > 0.2:
             if self.params.mode == "raise":
                 raise RuntimeError("boom on purpose")

@@ -1,0 +1,223 @@
+"""The stabilizer kinds: the COM state the locomotion stage plans from, and the IK's command corrected.
+
+- ``measured``: the paper's closed loop; the plan starts from the measured state every
+  cycle and the command passes through (exact on ``lipm``, where the measured state is the
+  model's own).
+- ``reference``: the plan starts from the last command's COM state (a position-servoed robot
+  follows it); the measured state is never read.
+- ``blend``: the reference pulled towards the measured state by ``blend_gain`` per cycle.
+- ``admittance``: the reference, and the IK's COM target offset by ``o``, driven by the
+  desired ZMP of the last cycle minus the measured CoP and leaking back to zero:
+  ``do/dt = -k (z_desired - z_measured) - c o``. Moving the COM target back accelerates the
+  COM back, which moves the CoP forward.
+- ``dcm``: DCM tracking (Englsberger et al. 2015; Kajita et al. 2010). The plan starts from the
+  reference; the commanded ZMP is the locomotion stage's plus a gain times the measured DCM
+  minus the reference's, ``z_c = z + K (xi_m - xi_r)``, saturated into the support polygon.
+  A position-servoed robot realises it through its COM target: a COM state integrated with
+  ``z_c`` (the LIPM), whose deviation from the reference is bounded.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from controllers.geometry import clip_to_sole, project, support_polygon
+from controllers.params import ParameterError, param
+from controllers.registry import STABILIZERS
+from controllers.stabilizer.base import Stabilizer, StabilizerParams
+from controllers.types import Command, ComState, Observation
+from robots import RobotDescription, Sole
+
+
+@STABILIZERS.register("measured")
+class MeasuredStabilizer(Stabilizer):
+    """The paper's closed loop: the plan starts from the measured state, the command passes through."""
+
+    summary = "the plan starts from the measured COM state every cycle (the paper's loop; exact on lipm)"
+
+    def plan_from(self, obs: Observation) -> ComState:
+        return self.measured(obs)[0]
+
+
+@STABILIZERS.register("reference")
+class ReferenceStabilizer(Stabilizer):
+    """The plan starts from the last command's COM state; the measured state is never read."""
+
+    summary = "the plan starts from the last command's COM state (open loop on a servoed robot)"
+    reads_measured = False
+
+    def plan_from(self, obs: Observation) -> ComState:
+        return self.reference
+
+
+@dataclass(frozen=True)
+class BlendParams(StabilizerParams):
+    """Parameters of the ``blend`` stabilizer."""
+
+    blend_gain: float = param(
+        0.02, "-", "share of the measured-minus-reference error removed per cycle", ge=0.0, le=1.0
+    )
+
+
+@STABILIZERS.register("blend")
+class BlendStabilizer(Stabilizer):
+    """The reference pulled towards the measured state by a share per cycle."""
+
+    Params = BlendParams
+    summary = "the reference pulled towards the measured COM state by blend_gain per cycle"
+
+    def plan_from(self, obs: Observation) -> ComState:
+        m, _ = self.measured(obs)
+        r, k = self.reference, self.params.blend_gain
+        self.reference = ComState(
+            r.x + k * (m.x - r.x), r.y + k * (m.y - r.y), r.vx + k * (m.vx - r.vx), r.vy + k * (m.vy - r.vy)
+        )
+        return self.reference
+
+
+@dataclass(frozen=True)
+class AdmittanceParams(StabilizerParams):
+    """Parameters of the ``admittance`` stabilizer."""
+
+    admittance_gain: float = param(
+        0.5, "1/s", "gain k of the COM-target offset driven by desired-ZMP minus CoP", ge=0.0
+    )
+    admittance_leak: float = param(
+        2.0, "1/s", "rate c at which the offset decays back to zero", ge=0.0, le=100.0
+    )
+    admittance_limit: float = param(0.02, "m", "bound on each component of the offset", gt=0.0)
+
+
+@STABILIZERS.register("admittance")
+class AdmittanceStabilizer(Stabilizer):
+    """The reference, and the COM target offset by the integrated desired-ZMP minus CoP error."""
+
+    Params = AdmittanceParams
+    summary = "COM-target offset driven by desired ZMP minus measured CoP, on the reference"
+
+    def reset(self, obs: Observation) -> None:
+        super().reset(obs)
+        self.admittance = (0.0, 0.0)
+        self._desired: tuple[float, float] | None = None
+
+    def plan_from(self, obs: Observation) -> ComState:
+        _, cop = self.measured(obs)
+        p, dt = self.params, self.dt
+        leak = 1.0 - p.admittance_leak * dt
+        ox, oy = self.admittance[0] * leak, self.admittance[1] * leak
+        desired = self._desired
+        if cop is not None and desired is not None:
+            k = p.admittance_gain * dt
+            ox -= k * (desired[0] - cop[0])
+            oy -= k * (desired[1] - cop[1])
+        limit = p.admittance_limit
+        self.admittance = (max(-limit, min(limit, ox)), max(-limit, min(limit, oy)))
+        return self.reference
+
+    def correct(self, command: Command, obs: Observation) -> tuple[tuple[float, float], tuple[float, float]]:
+        self._desired = command.p_world_zmp
+        r, (ox, oy) = self.reference, self.admittance
+        return (r.x + ox, r.y + oy), command.p_world_zmp
+
+
+@dataclass(frozen=True)
+class DcmParams(StabilizerParams):
+    """Parameters of the ``dcm`` stabilizer."""
+
+    dcm_gain: float = param(
+        2.0,
+        "-",
+        "K in z_c = z + K (xi_measured - xi_reference); the DCM error decays at zeta (K - 1)",
+        gt=1.0,
+    )
+    dcm_filter_time: float = param(
+        0.01, "s", "time constant of the low-pass filter on the measured-minus-reference DCM", ge=0.0
+    )
+    zmp_margin: float = param(
+        0.005, "m", "the commanded ZMP is saturated this far inside the soles of the support polygon", ge=0.0
+    )
+    correction_limit: float = param(
+        0.03, "m", "bound on each component of the COM target's deviation from the reference", gt=0.0
+    )
+    blend_gain: float = param(
+        0.0,
+        "-",
+        "the reference the plan starts from is also pulled towards the measured state (0: not)",
+        ge=0.0,
+        le=1.0,
+    )
+
+
+@STABILIZERS.register("dcm")
+class DcmStabilizer(Stabilizer):
+    """DCM tracking: the commanded ZMP corrects the measured DCM error, realised through the COM target."""
+
+    Params = DcmParams
+    summary = "DCM tracking z_c = z + K (xi_m - xi_r) in the support polygon, via a COM-target correction"
+
+    def __init__(self, params: DcmParams, robot: RobotDescription, dt: float) -> None:
+        super().__init__(params, robot, dt)
+        m, sole = params.zmp_margin, robot.sole
+        if not (sole.x_min + m < sole.x_max - m and sole.y_min + m < sole.y_max - m):
+            raise ParameterError(
+                f"stabilizer.zmp_margin = {m} m: leaves nothing of the {sole.length} x {sole.width} m sole"
+            )
+        self._sole = Sole(sole.x_min + m, sole.x_max - m, sole.y_min + m, sole.y_max - m)
+        self._share = 1.0 if params.dcm_filter_time == 0.0 else min(1.0, dt / params.dcm_filter_time)
+        self._ch, self._sh = math.cosh(self.zeta * dt), math.sinh(self.zeta * dt)
+
+    def reset(self, obs: Observation) -> None:
+        super().reset(obs)
+        self.commanded = self.reference  # the COM state the IK follows
+        self.error = (0.0, 0.0)  # filtered measured-minus-reference DCM [m]
+        self.zmp = (obs.p_world_com[0], obs.p_world_com[1])
+
+    def plan_from(self, obs: Observation) -> ComState:
+        m, _ = self.measured(obs)
+        zeta = self.zeta
+        mx, my = m.capture_point(zeta)
+        r = self.reference
+        rx, ry = r.capture_point(zeta)
+        a = self._share
+        ex, ey = self.error
+        self.error = (ex + a * (mx - rx - ex), ey + a * (my - ry - ey))
+        k = self.params.blend_gain
+        if k > 0.0:
+            self.reference = ComState(
+                r.x + k * (m.x - r.x),
+                r.y + k * (m.y - r.y),
+                r.vx + k * (m.vx - r.vx),
+                r.vy + k * (m.vy - r.vy),
+            )
+        return self.reference
+
+    def correct(self, command: Command, obs: Observation) -> tuple[tuple[float, float], tuple[float, float]]:
+        p = self.params
+        K = p.dcm_gain
+        zx, zy = command.p_world_zmp
+        zx, zy = zx + K * self.error[0], zy + K * self.error[1]
+        support = command.phase.support
+        if support is None:
+            zmp = project(support_polygon(command.T_world_left, command.T_world_right, self._sole), zx, zy)
+        else:
+            zmp = clip_to_sole(command.foot(support), self._sole, zx, zy)
+        self.zmp = zmp
+        dx, dy = self.offset
+        c, r = self.commanded, self.reference
+        ch, sh, zeta = self._ch, self._sh, self.zeta
+        x, vx = _lipm(c.x, c.vx, zmp[0] - dx, zeta, ch, sh)
+        y, vy = _lipm(c.y, c.vy, zmp[1] - dy, zeta, ch, sh)
+        limit = p.correction_limit
+        if abs(x - r.x) > limit:
+            x, vx = r.x + math.copysign(limit, x - r.x), r.vx
+        if abs(y - r.y) > limit:
+            y, vy = r.y + math.copysign(limit, y - r.y), r.vy
+        self.commanded = ComState(x, y, vx, vy)
+        return (x, y), zmp
+
+
+def _lipm(x: float, v: float, zmp: float, zeta: float, ch: float, sh: float) -> tuple[float, float]:
+    """One exact cycle of the COM-ZMP model with the ZMP held constant."""
+    e = x - zmp
+    return zmp + e * ch + v / zeta * sh, e * zeta * sh + v * ch
