@@ -58,7 +58,9 @@ def main() -> None:
             goal = Pose2(row[COL["goal_x"]], row[COL["goal_y"]], row[COL["goal_yaw"]])
             cold_inputs.append((goal, left, right))
     print("per cycle, all cycles of all runs:")
-    stages = ("footstep", "com", "footstep+com", "locomotion", "ik", "plant", "physics", "control", "cycle")
+    stages = (
+        "footstep", "com", "footstep+com", "locomotion", "stabilizer", "ik", "plant", "physics", "control", "cycle"
+    )
     for stage in (s for s in stages if s in per_stage):
         print(f"  {stage:13s} {_stats(np.concatenate(per_stage[stage]))}")
     rail = VirtualRail(VirtualRailParams(), config.robot, config.dt)
