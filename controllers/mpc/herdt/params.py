@@ -48,7 +48,10 @@ class HerdtMpcParams:
         choices=("capture", "none"),
     )
     weight_zmp: float = param(
-        1e-6, "-", "beta: ZMP centring weight (Herdt: 1e-6; the pybullet-mighty-herdt profile takes 10)", gt=0.0
+        1e-6,
+        "-",
+        "beta: ZMP centring weight (Herdt: 1e-6; the pybullet-mighty-herdt profile takes 10)",
+        gt=0.0,
     )
     double_support: str = param(
         "landing",

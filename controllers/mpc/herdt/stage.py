@@ -52,11 +52,7 @@ class HerdtMpc(LocomotionStage):
             0.5 * (robot.sole.y_min + robot.sole.y_max),
         )
         self.region = p.step_region if p.step_region is not None else robot.step_region
-        self.yaw_range = (
-            p.step_yaw_range
-            if p.step_yaw_range is not None
-            else robot.step_yaw_range
-        )
+        self.yaw_range = p.step_yaw_range if p.step_yaw_range is not None else robot.step_yaw_range
         self.swing_height = robot.swing_height if p.swing_height is None else p.swing_height
         cycles = {}
         for name in (
@@ -255,9 +251,7 @@ class HerdtMpc(LocomotionStage):
         lx, ly = body.inverse_apply(goal.x, goal.y)
         p = self.params
         lateral = max(-1.0, min(1.0, p.position_gain * ly / p.max_lateral_speed))
-        turn = max(
-            -1.0, min(1.0, p.yaw_gain * wrap_angle(goal.yaw - body.yaw) / p.max_turn_rate)
-        )
+        turn = max(-1.0, min(1.0, p.yaw_gain * wrap_angle(goal.yaw - body.yaw) / p.max_turn_rate))
         return Foot.RIGHT if lateral + turn < 0.0 else Foot.LEFT
 
     def _start_walking(self, obs: Observation, goal: Pose2, k: int) -> None:

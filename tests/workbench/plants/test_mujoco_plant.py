@@ -1,0 +1,92 @@
+"""Tests of the mujoco plant: the generated model, standing, a short walk, pushes, a missing install."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+
+import pytest
+
+mujoco = pytest.importorskip("mujoco")
+pytest.importorskip("placo")
+
+from robots import get_robot  # noqa: E402
+from workbench.config import load_config  # noqa: E402
+from workbench.loop import build_stages, initial_stance, simulate  # noqa: E402
+from workbench.metrics import summarize  # noqa: E402
+from workbench.plants.mujoco_plant import MujocoParams, mjcf_from_urdf  # noqa: E402
+
+STAND = ["plant.kind=mujoco", "scenario.duration=2", "scenario.goals=[{t=0,x=0,y=0,yaw=0}]"]
+
+
+def test_the_model_is_generated_from_the_urdf():
+    """The MJCF of the URDF has a free root, a floor, and a position and a velocity servo per joint."""
+    robot = get_robot("mighty")
+    root = ET.fromstring(mjcf_from_urdf(robot, MujocoParams()))
+    assert root.find("worldbody/body/freejoint") is not None
+    assert root.find("worldbody/geom[@type='plane']") is not None
+    assert (
+        len(root.findall("actuator/position"))
+        == len(robot.joint_names)
+        == len(root.findall("actuator/velocity"))
+    )
+    model = mujoco.MjModel.from_xml_string(ET.tostring(root, encoding="unicode"))
+    assert model.nq == 7 + len(robot.joint_names) and model.opt.timestep == pytest.approx(0.001)
+    assert sum(model.body_mass) == pytest.approx(robot.mass, rel=0.02)
+
+
+def test_standing_the_cop_is_under_the_com_and_the_force_is_the_weight():
+    """Holding the standing posture 1 s: the measured CoP sits under the COM, the feet carry the weight."""
+    config = load_config(None, STAND)
+    plant, _, _, _ = build_stages(config)
+    try:
+        obs = plant.reset(*initial_stance(config))
+        targets = plant._q_target_prev.copy()
+        for _ in range(1000):
+            obs = plant.step(None, targets)
+        assert not plant.fall.fell
+        assert obs.contact_left and obs.contact_right
+        assert plant.total_normal_force == pytest.approx(plant.weight_n, rel=0.02)
+        assert math.dist(obs.p_world_zmp, obs.p_world_com[:2]) < 0.003
+    finally:
+        plant.close()
+
+
+def test_rail_zmp_walks_forward_and_turns():
+    """rail-zmp with the mujoco profile walks 0.3 m forward with a 15 deg turn and stops at the goal."""
+    config = load_config(
+        None, ["plant.kind=mujoco", "scenario.duration=5", "scenario.goals=[{t=0,x=0.3,y=0.05,yaw=15}]"]
+    )
+    assert config.profile == "mujoco-mighty" and config.ik.kind == "placo"
+    summary = summarize(simulate(config), config)
+    assert summary["outcome"] == "reached", summary["outcome_reason"]
+    assert summary["stats"]["max_trunk_tilt_deg"] < 5.0
+    assert summary["zmp_tracking_rms_m"] < 0.04
+
+
+def test_a_hard_push_topples_the_robot():
+    """A 4 N s sideways push on the standing robot ends in a fall, detected as on pybullet."""
+    config = load_config(
+        None, [*STAND, "scenario.duration=3", "scenario.pushes=[{t=0.5,impulse=[0,4],duration=0.1}]"]
+    )
+    summary = summarize(simulate(config), config)
+    assert summary["fell"] and summary["fall_reason"].split(":")[0] in (
+        "trunk_tilted",
+        "trunk_low",
+        "link_on_ground",
+    )
+
+
+def test_without_mujoco_the_plant_is_unavailable_with_the_install_hint():
+    """With the mujoco package hidden, plant.kind=mujoco is a one-line error naming the extra."""
+    code = (
+        "import sys; sys.modules['mujoco'] = None\n"
+        "from workbench.cli import main\n"
+        "sys.exit(main(['run', '--set', 'plant.kind=mujoco', '--no-plots']))\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "mujoco" in lines[0] and ".[mujoco]" in lines[0], proc.stderr

@@ -1,0 +1,303 @@
+"""The forward-dynamics plant ``mujoco``: the robot's URDF in MuJoCo at 1 kHz (the extra ``mujoco``).
+
+The model is generated from the robot's URDF, untouched: MuJoCo's own URDF compiler reads it
+(visual geometry discarded, static bodies kept so that the sole frames stay bodies, inertias
+balanced), the compiled model is written out as MJCF, and the root link is given a free
+joint; a floor plane and one position servo per actuated joint are added
+(:func:`mjcf_from_urdf`). Each servo applies
+
+    tau = kp (q_target - q) + kv (qd_target - qd)
+
+clamped to the URDF effort (MuJoCo's ``actuatorfrcrange`` of the joint), the target velocity
+being the targets' finite difference (``feedforward_velocity``), as the ``pybullet`` plant's
+servo; ``kp`` and ``kv`` are chosen to give the step response of PyBullet's servo
+(``benchmarks/servo_step.py``). The robot starts as on ``pybullet``: the knee-bent posture of
+the ``placo`` IK, its feet at the poses given to :meth:`reset`.
+
+What the controllers read comes from the simulator, after each step:
+
+- the trunk pose (the free joint), the joint positions and velocities;
+- the COM and its velocity: ``subtree_com`` and ``subtree_linvel`` of the root body;
+- the feet poses and sole heights: the ``left_foot`` / ``right_foot`` bodies of the URDF;
+- the measured ZMP: the centre of pressure of the contact forces between the robot and the
+  floor (``mj_contactForce``, the normal component, at each contact's position);
+- the feet in contact: those carrying more than ``contact_force`` of normal force.
+
+Fall criterion, push and keyframes are the ``pybullet`` plant's: ``trunk_low``,
+``trunk_tilted``, ``link_on_ground:<body>``; a push is a horizontal force ``impulse /
+duration`` at the trunk's COM (``xfrc_applied``); keyframes record the trunk's inertial frame
+and the joints every ``keyframe_period``, in the ``pybullet`` plant's convention.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from controllers.ik.placo_ik import PlacoIkParams, WholeBodyKinematics
+from controllers.params import param
+from controllers.types import Command, Observation, Pose2
+from robots import GRAVITY, RobotDescription
+from workbench.errors import RunError
+from workbench.plants.base import PLANTS, FallStatus, Plant
+from workbench.quiet import silenced_fds
+
+try:
+    import mujoco
+except ModuleNotFoundError as exc:  # pragma: no cover - the optional extra
+    if exc.name == "mujoco":
+        raise ModuleNotFoundError(
+            'the mujoco plant needs MuJoCo: pip install -e ".[mujoco]"', name="mujoco"
+        ) from None
+    raise
+
+COMPILER = '<mujoco><compiler discardvisual="true" fusestatic="false" balanceinertia="true"/></mujoco>'
+
+
+@dataclass(frozen=True)
+class MujocoParams:
+    """Parameters of the MuJoCo plant."""
+
+    dt: float = param(0.001, "s", "simulation step, equal to the control cycle", ge=1e-4, le=0.01)
+    position_gain: float = param(3000.0, "N m/rad", "stiffness kp of the joints' position servos", gt=0.0)
+    velocity_gain: float = param(10.0, "N m s/rad", "damping kv of the servos on the velocity error", ge=0.0)
+    feedforward_velocity: bool = param(
+        True, "-", "servo towards the targets' finite-difference velocity, else towards rest"
+    )
+    lateral_friction: float = param(1.0, "-", "friction coefficient of the floor and soles", gt=0.0)
+    solver_iterations: int = param(100, "-", "MuJoCo constraint solver iterations per step", gt=0)
+    armature: float = param(
+        0.005, "kg m^2", "rotor inertia added to every actuated joint (a geared servo's)", ge=0.0
+    )
+    cone: str = param("pyramidal", "-", "MuJoCo friction cone", choices=("pyramidal", "elliptic"))
+    contact_force: float = param(1.0, "N", "a foot is in contact above this normal force", ge=0.0)
+    min_trunk_height: float = param(0.17, "m", "fall when the trunk origin is lower", gt=0.0)
+    max_trunk_tilt: float = param(35.0, "deg", "fall when the trunk tilts more", gt=0.0, le=90.0)
+    keyframe_period: float = param(0.05, "s", "period of the recorded poses (for snapshots)", gt=0.0)
+
+
+def mjcf_from_urdf(robot: RobotDescription, params: MujocoParams, fixed_base: bool = False) -> str:
+    """The MJCF of the robot's URDF (MuJoCo's compiler), with a free joint, a floor and servos.
+
+    Args:
+        robot: description with a URDF and ``joint_names``.
+        params: the plant's parameters (time step, friction, servo gains).
+        fixed_base: keep the root link fixed to the world (for a servo's step response).
+    """
+    text = Path(robot.urdf).read_text()
+    start = text.index("<robot")
+    end = text.index(">", start) + 1
+    with silenced_fds():
+        compiled = mujoco.MjModel.from_xml_string(text[:end] + COMPILER + text[end:])
+        path = Path(f"/tmp/workbench-{robot.name}-{id(params)}.xml")
+        mujoco.mj_saveLastXML(str(path), compiled)
+    root = ET.fromstring(path.read_text())
+    path.unlink(missing_ok=True)
+    option = ET.SubElement(root, "option")
+    option.set("timestep", repr(params.dt))
+    option.set("iterations", str(params.solver_iterations))
+    option.set("integrator", "implicitfast")
+    option.set("cone", params.cone)
+    world = root.find("worldbody")
+    trunk = world.find("body")
+    if not fixed_base:
+        free = ET.Element("freejoint", {"name": "root"})
+        trunk.insert(0, free)
+    friction = f"{params.lateral_friction:g} 0.005 0.0001"
+    for geom in root.iter("geom"):
+        geom.set("friction", friction)
+        geom.set("condim", "3")
+    floor = ET.Element(
+        "geom", {"name": "floor", "type": "plane", "size": "5 5 0.1", "friction": friction, "condim": "3"}
+    )
+    world.insert(0, floor)
+    for joint in root.iter("joint"):
+        if joint.get("name") in robot.joint_names and params.armature > 0.0:
+            joint.set("armature", repr(params.armature))
+    actuators = ET.SubElement(root, "actuator")
+    for name in robot.joint_names:
+        ET.SubElement(
+            actuators, "position", {"name": f"{name}_pos", "joint": name, "kp": repr(params.position_gain)}
+        )
+        ET.SubElement(
+            actuators, "velocity", {"name": f"{name}_vel", "joint": name, "kv": repr(params.velocity_gain)}
+        )
+    return ET.tostring(root, encoding="unicode")
+
+
+@PLANTS.register("mujoco")
+class MujocoPlant(Plant):
+    """The robot's URDF in MuJoCo: position-servoed joints, measured COM, CoP and contacts."""
+
+    Params = MujocoParams
+    summary = "MuJoCo forward dynamics, position-servoed joints, measured COM/CoP/contacts (extra mujoco)"
+    takes_joint_targets = True
+    default_ik = "placo"
+
+    def __init__(self, params: MujocoParams, robot: RobotDescription, dt: float) -> None:
+        super().__init__(params, robot, dt)
+        if robot.urdf is None or not robot.joint_names:
+            raise RunError(f"robot {robot.name!r} has no full model; the mujoco plant needs a URDF")
+        self.model = mujoco.MjModel.from_xml_string(mjcf_from_urdf(robot, params))
+        self.data = mujoco.MjData(self.model)
+        model = self.model
+        self._root = model.body("trunk").id if robot.trunk_frame == "trunk" else 1
+        self._floor = model.geom("floor").id
+        joints = [model.joint(name) for name in robot.joint_names]
+        self._qpos = np.array([j.qposadr[0] for j in joints])
+        self._qvel = np.array([j.dofadr[0] for j in joints])
+        n = len(joints)
+        self._ctrl_pos = np.arange(0, 2 * n, 2)
+        self._ctrl_vel = np.arange(1, 2 * n, 2)
+        self._feet = [model.body(name).id for name in robot.foot_frames]
+        # the bodies carrying the soles: the parents of the sole-frame bodies
+        self._foot_bodies = {int(model.body_parentid[b]): side for side, b in enumerate(self._feet)}
+        self._geom_body = model.geom_bodyid.copy()
+        self._body_names = {b: model.body(b).name for b in range(model.nbody)}
+        self._p_trunk_inertial = model.body_ipos[self._root].copy()  # inertial frame in the trunk frame
+        self._max_tilt = params.max_trunk_tilt
+        self._force = np.zeros(6)
+        self._kinematics: WholeBodyKinematics | None = None
+        self.sub_timings_ns = {"physics": 0}
+        self._push_end = 0.0
+        self._pushing = False
+        self.t = 0.0
+        self.max_tilt_rad = 0.0
+        self._q_target_prev: np.ndarray | None = None
+        self.weight_n = float(np.sum(model.body_mass)) * GRAVITY
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, T_world_left: Pose2, T_world_right: Pose2) -> Observation:
+        if self._kinematics is None:
+            with silenced_fds():
+                self._kinematics = WholeBodyKinematics(self.robot, PlacoIkParams(), self.dt)
+        kin = self._kinematics
+        err = kin.stand(T_world_left, T_world_right)
+        if err > 1e-4:
+            raise RunError(f"mujoco plant: no standing posture for the feet given (error {err:.2e} m)")
+        T_trunk = kin.T_world_trunk
+        q_joints = np.array(kin.q_joints)
+        model, data = self.model, self.data
+        mujoco.mj_resetData(model, data)
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, np.ascontiguousarray(T_trunk[:3, :3]).ravel())  # w, x, y, z
+        data.qpos[0:3] = T_trunk[:3, 3]
+        data.qpos[3:7] = quat
+        data.qpos[self._qpos] = q_joints
+        data.ctrl[self._ctrl_pos] = q_joints
+        data.ctrl[self._ctrl_vel] = 0.0
+        mujoco.mj_forward(model, data)
+        self._q_target_prev = q_joints.copy()
+        self.t = 0.0
+        self.fall = FallStatus()
+        self.keyframes = []
+        self._pushing = False
+        data.xfrc_applied[:] = 0.0
+        self.max_tilt_rad = 0.0
+        self._next_keyframe = 0.0
+        return self._observe()
+
+    # ------------------------------------------------------------------ stepping
+    def push(self, impulse: tuple[float, float], duration: float) -> None:
+        self.data.xfrc_applied[self._root, 0:3] = (impulse[0] / duration, impulse[1] / duration, 0.0)
+        self._pushing = True
+        self._push_end = self.t + duration
+
+    def step(self, command: Command, q_targets: np.ndarray | None) -> Observation:
+        if q_targets is None:
+            raise RunError("mujoco plant: needs joint targets (an IK stage such as 'placo')")
+        model, data = self.model, self.data
+        data.ctrl[self._ctrl_pos] = q_targets
+        if self.params.feedforward_velocity:
+            data.ctrl[self._ctrl_vel] = (q_targets - self._q_target_prev) / self.dt
+            self._q_target_prev = np.array(q_targets)
+        if self._pushing and self.t >= self._push_end - 1e-12:
+            data.xfrc_applied[self._root] = 0.0
+            self._pushing = False
+        t0 = time.perf_counter_ns()
+        mujoco.mj_step(model, data)
+        self.sub_timings_ns["physics"] = time.perf_counter_ns() - t0
+        self.t += self.dt
+        return self._observe()
+
+    # ------------------------------------------------------------------ observation
+    def _observe(self) -> Observation:
+        model, data = self.model, self.data
+        # positions after the step: the kinematics and COM at the new state
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        mujoco.mj_comVel(model, data)
+        mujoco.mj_subtreeVel(model, data)
+        root = self._root
+        com = tuple(data.subtree_com[root].tolist())
+        vcom = tuple(data.subtree_linvel[root].tolist())
+        feet = []
+        for body in self._feet:
+            px, py, pz = data.xpos[body].tolist()
+            m = data.xmat[body]
+            feet.append((Pose2(px, py, math.atan2(m[3], m[0])), pz))
+        # contacts (those of the last step, with its forces): CoP and feet in contact
+        force = [0.0, 0.0]
+        fx = fy = ftot = 0.0
+        other = None
+        f6 = self._force
+        floor, geom_body, foot_bodies = self._floor, self._geom_body, self._foot_bodies
+        for i in range(data.ncon):
+            c = data.contact[i]
+            if c.geom1 == floor:
+                body = geom_body[c.geom2]
+            elif c.geom2 == floor:
+                body = geom_body[c.geom1]
+            else:
+                continue
+            mujoco.mj_contactForce(model, data, i, f6)
+            fn = float(f6[0])
+            if fn <= 0.0:
+                continue
+            foot = foot_bodies.get(int(body))
+            if foot is None:
+                other = int(body)
+                continue
+            px, py, _ = c.pos.tolist()
+            force[foot] += fn
+            fx += fn * px
+            fy += fn * py
+            ftot += fn
+        self.total_normal_force = ftot
+        zmp = (fx / ftot, fy / ftot) if ftot > 0.0 else None
+        threshold = self.params.contact_force
+        q_joints = data.qpos[self._qpos].copy()
+        dq_joints = data.qvel[self._qvel].copy()
+        obs = Observation(
+            self.t, com, vcom, feet[0][0], feet[1][0], feet[0][1], feet[1][1],
+            force[0] > threshold, force[1] > threshold, zmp, q_joints, dq_joints,
+        )  # fmt: skip
+        trunk_z = float(data.xpos[root][2])
+        tilt = math.acos(min(1.0, max(-1.0, float(data.xmat[root][8]))))
+        if tilt > self.max_tilt_rad:
+            self.max_tilt_rad = tilt
+        if not self.fall.fell:
+            if trunk_z < self.params.min_trunk_height:
+                self._fall(self.t, "trunk_low")
+            elif tilt > self._max_tilt:
+                self._fall(self.t, "trunk_tilted")
+            elif other is not None:
+                self._fall(self.t, f"link_on_ground:{self._body_names.get(other, other)}")
+        if self.t >= self._next_keyframe - 1e-9:
+            w, x, y, z = data.qpos[3:7].tolist()
+            R = data.xmat[root].reshape(3, 3)
+            p_inertial = data.xpos[root] + R @ self._p_trunk_inertial
+            self.keyframes.append(
+                (self.t, tuple(p_inertial.tolist()), (x, y, z, w), tuple(q_joints.tolist()))
+            )
+            self._next_keyframe += self.params.keyframe_period
+        return obs
+
+    def stats(self) -> dict[str, Any]:
+        return {"max_trunk_tilt_deg": round(math.degrees(self.max_tilt_rad), 3)}
