@@ -6,8 +6,11 @@ servo is the ``pybullet`` plant's (``POSITION_CONTROL``, its position and veloci
 URDF effort as the torque limit); MuJoCo's is the ``mujoco`` plant's PD
 ``kp (q_t - q) + kv (qd_t - qd)``, clamped to the same effort. Printed: each response's rise
 time (10 to 90 %), overshoot and 2 % settling time, and, with ``--fit``, the (kp, kv) of a
-grid whose response is closest to PyBullet's (RMS over the window), which is the ``mujoco``
-plant's default.
+grid whose response is closest to PyBullet's (RMS over the window), at the plant's joint
+armature. The ``mujoco`` plant's default (kp 3000, kv 10, armature 0.005 kg m^2) is the
+closest among the settings under which the robot walks: a stiffer servo on a lighter
+armature matches PyBullet's step better but chatters on the floor and falls
+(``docs/design/mujoco.md``).
 
     python benchmarks/servo_step.py [--joint left_knee] [--step 0.2] [--fit]
 """
@@ -112,7 +115,8 @@ def describe(response: np.ndarray, step: float, dt: float = 0.001) -> str:
     overshoot = max(0.0, float(r.max()) - 1.0)
     outside = np.flatnonzero(np.abs(r - 1.0) > 0.02)
     settle = (outside[-1] + 1) * dt if outside.size else 0.0
-    return f"rise {1e3 * (t90 - t10):5.1f} ms, overshoot {100 * overshoot:5.1f} %, settles in {1e3 * settle:6.1f} ms"
+    rise = 1e3 * (t90 - t10)
+    return f"rise {rise:5.1f} ms, overshoot {100 * overshoot:5.1f} %, settles in {1e3 * settle:6.1f} ms"
 
 
 def main() -> None:
@@ -145,7 +149,8 @@ def main() -> None:
                     best = (rms, kp, kv, mj)
         rms, kp, kv, mj = best
         print(
-            f"  mujoco kp {kp:g}, kv {kv:g} (closest)  {describe(mj, args.step)}; RMS to pybullet {1e3 * rms:.2f} mrad"
+            f"  mujoco kp {kp:g}, kv {kv:g} (closest)  {describe(mj, args.step)};"
+            f" RMS to pybullet {1e3 * rms:.2f} mrad"
         )
 
 
