@@ -109,6 +109,9 @@ def _suite_blocks(data: ResultsData, suite: SuiteData, out: Path) -> list[Block]
     by_scenario = tables.outcomes_by_scenario(suite)
     if by_scenario is not None and len(by_scenario.rows) <= 12:
         blocks.append(by_scenario)
+    agreement = tables.cross_plant_table(suite)
+    if agreement is not None:
+        blocks.append(agreement)
     for column in hints.get("metrics", []):
         table = tables.metric_table(suite, column)
         if table is not None:

@@ -372,3 +372,46 @@ def goal_change_table(suite: SuiteData, x_path: str, y_path: str) -> Table:
          "time to reach [s]", "steps"),
         tuple(rows),
     )  # fmt: skip
+
+
+def cross_plant_table(suite: SuiteData) -> Table | None:
+    """Per stack and pair of forward-dynamics plants: grid points with the same outcome, and who fell.
+
+    A grid point is a run's scenario, grid levels and seed; two plants agree on it when their
+    outcomes are equal. None when no stack ran on two plants (``lipm`` is left out: a reduced
+    model, not another simulator of the same robot).
+    """
+    groups: dict[tuple[str, tuple], dict[str, str]] = {}
+    for r in suite.rows:
+        if r["plant"] == "lipm":
+            continue
+        point = (r["scenario"], tuple(sorted((r.get("params") or {}).items())), r.get("seed"))
+        groups.setdefault((r["stack"], point), {})[r["plant"]] = r["outcome"]
+    plants = sorted({p for outcomes in groups.values() for p in outcomes})
+    rows = []
+    for stack in dict.fromkeys(key[0] for key in groups):
+        for i, a in enumerate(plants):
+            for b in plants[i + 1 :]:
+                both = [o for (s, _), o in groups.items() if s == stack and a in o and b in o]
+                if not both:
+                    continue
+                same = sum(o[a] == o[b] for o in both)
+                only_a = sum(o[a] == "fell" and o[b] != "fell" for o in both)
+                only_b = sum(o[b] == "fell" and o[a] != "fell" for o in both)
+                rows.append(
+                    (
+                        stack,
+                        f"{a} / {b}",
+                        str(len(both)),
+                        f"{100 * same / len(both):.1f}%",
+                        str(only_a),
+                        str(only_b),
+                    )
+                )
+    if not rows:
+        return None
+    return Table(
+        f"{suite.name}: agreement of outcomes between plants (same grid point)",
+        ("stack", "plants", "points", "same outcome", "fell on the first only", "fell on the second only"),
+        tuple(rows),
+    )

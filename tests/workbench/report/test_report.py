@@ -126,3 +126,24 @@ def test_report_hint_naming_a_path_that_is_not_a_grid_axis_is_a_clear_error():
     _check_grid_paths(suite, "success_map", "ik.kind")
     with pytest.raises(ConfigError, match=r"'scenario', not a grid path.*grid paths: ik.kind"):
         _check_grid_paths(suite, "success_map", "scenario", "ik.kind")
+
+
+def test_cross_plant_agreement_counts_same_outcomes_and_who_fell():
+    """Two plants on the same grid points: the share of equal outcomes and the falls on one plant only."""
+    from workbench.report.data import SuiteData
+    from workbench.report.tables import cross_plant_table
+
+    def row(plant, level, outcome):
+        return {"stack": "rail-zmp", "plant": plant, "scenario": "s", "params": {"g": level}, "seed": 0,
+                "outcome": outcome}  # fmt: skip
+
+    rows = (
+        row("pybullet", "a", "reached"), row("mujoco", "a", "reached"),
+        row("pybullet", "b", "fell"), row("mujoco", "b", "reached"),
+        row("pybullet", "c", "reached"), row("mujoco", "c", "fell"),
+        row("pybullet", "d", "walked"), row("mujoco", "d", "reached"),
+        row("lipm", "a", "reached"),
+    )  # fmt: skip
+    table = cross_plant_table(SuiteData("t", {}, rows))
+    assert table.rows == (("rail-zmp", "mujoco / pybullet", "4", "25.0%", "1", "1"),)
+    assert cross_plant_table(SuiteData("t", {}, rows[:1] + rows[-1:])) is None
