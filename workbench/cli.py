@@ -70,6 +70,19 @@ def cmd_run(args: argparse.Namespace) -> int:
     result = simulate(config)
     summary = summarize(result, config)
     write_run(out, config, result, summary, plots=not args.no_plots)
+    if args.video:
+        if result.keyframes:
+            from workbench.report.video import render_video
+
+            render_video(
+                config.robot, result.keyframes, result.trace, list(config.scenario.goals), result.footsteps,
+                out / "run.mp4",
+            )  # fmt: skip
+        else:
+            print(
+                f"workbench: note: plant {config.plant.kind!r} records no poses; no animation",
+                file=sys.stderr,
+            )
     if args.snapshots:
         if result.keyframes:
             from workbench.report.snapshots import render_strip
@@ -159,7 +172,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     overrides = args.set or []
     suite = load_suite(path, overrides)
     expansion = expand(suite, overrides)
-    out = Path(args.out) if args.out else Path("results") / suite.name
+    out = Path(args.out) if args.out else Path("runs") / "bench" / suite.name
     for note in suite.notes:
         print(f"note: {note}")
     in_process = suite.executor == "in-process"
@@ -221,6 +234,18 @@ def cmd_bench(args: argparse.Namespace) -> int:
 def cmd_report(args: argparse.Namespace) -> int:
     from workbench.report.build import build_report
 
+    if args.headline:
+        from workbench.report.headline import headline_markdown, update_readme
+
+        root = Path(args.results)
+        if not root.is_dir():
+            raise ConfigError(f"{root}: no such folder of results folders")
+        if args.update_readme:
+            changed = update_readme(Path(args.update_readme), root)
+            print(f"{args.update_readme}: headline table {'updated' if changed else 'unchanged'}")
+        else:
+            print(headline_markdown(root))
+        return 0
     files = build_report(Path(args.results), Path(args.out) if args.out else None)
     for kind, path in files.items():
         print(f"{kind:9s} {path}")
@@ -240,7 +265,12 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     run.add_argument("--json", action="store_true", help="print the summary as JSON")
     run.add_argument(
-        "--snapshots", action="store_true", help="also snapshots.png: the robot at six instants (pybullet)"
+        "--snapshots",
+        action="store_true",
+        help="also snapshots.png: the robot at six instants (pybullet, mujoco)",
+    )
+    run.add_argument(
+        "--video", action="store_true", help="also run.mp4 (or run.webp without ffmpeg): the run animated"
     )
     run.set_defaults(func=cmd_run)
     lst = sub.add_parser("list", help="registered stages, robots and scenario files")
@@ -248,7 +278,7 @@ def build_parser() -> argparse.ArgumentParser:
     lst.set_defaults(func=cmd_list)
     bench = sub.add_parser("bench", help="run a benchmark suite, appending rows to a results file")
     bench.add_argument("suite", help="suite TOML file or bundled suite name (benchmarks/suites/)")
-    bench.add_argument("--out", help="results folder (default: results/<suite name>)")
+    bench.add_argument("--out", help="results folder (default: runs/bench/<suite name>)")
     bench.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
     bench.add_argument(
         "--scheduler", metavar="ADDRESS", help="run on the Dask cluster at this scheduler address"
@@ -267,6 +297,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     report.add_argument("results", help="results folder written by `workbench bench`")
     report.add_argument("--out", help="report folder (default: <results>/report)")
+    report.add_argument(
+        "--headline",
+        action="store_true",
+        help="print the headline table of the results folders under RESULTS (the published results/)",
+    )
+    report.add_argument("--update-readme", metavar="README", help="with --headline: rewrite README's table")
     report.set_defaults(func=cmd_report)
     return parser
 

@@ -109,7 +109,7 @@ def test_set_overrides_file(tmp_path):
     ("overrides", "fragment"),
     [
         (["locomotion.kind=herdt"], "valid: rail-zmp"),
-        (["plant.kind=mujoco"], "valid: lipm"),
+        (["plant.kind=gazebo"], "valid: lipm"),
         (["robot.kind=asimo"], "valid: "),  # mighty, and g1 where example-robot-data is installed
         (["ik.kind=magic"], "valid: none"),
         (["locomotion.step_tim=0.8"], "valid keys:"),

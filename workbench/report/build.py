@@ -41,6 +41,7 @@ def _env_table(env: dict | None, title: str) -> tables.Table:
         return tables.Table(title, ("item", "value"), (("environment", "not recorded"),))
     rows = [
         ("workbench", str(env.get("workbench"))),
+        ("commit", str(env.get("commit", "unknown"))),
         ("date", str(env.get("date"))),
         ("host", str(env.get("host"))),
         ("CPU", f"{env.get('cpu')} ({env.get('cores')} cores)"),
@@ -50,6 +51,23 @@ def _env_table(env: dict | None, title: str) -> tables.Table:
     ]
     rows += [(name, version) for name, version in env.get("libraries", {}).items()]
     return tables.Table(title, ("item", "value"), tuple(rows))
+
+
+def _sessions_table(data: ResultsData) -> tables.Table:
+    """Every bench invocation that wrote the results: when, on which commit, with which command."""
+    rows = []
+    for session in data.sessions:
+        env = session.get("environment") or {}
+        command = " ".join(["workbench", *session.get("command", [])[1:]]) if session.get("command") else "-"
+        rows.append(
+            (str(env.get("date", "-")), str(env.get("commit", "unknown")), str(session.get("runs", "-")),
+             str(session.get("skipped", "-")), command)
+        )  # fmt: skip
+    return tables.Table(
+        "sessions: the bench invocations that wrote these results (run the same command to regenerate)",
+        ("date", "commit", "runs", "already done", "command"),
+        tuple(rows),
+    )
 
 
 def _suites_table(data: ResultsData) -> tables.Table:
@@ -105,6 +123,9 @@ def _suite_blocks(data: ResultsData, suite: SuiteData, out: Path) -> list[Block]
         blocks.append(Paragraph(suite.record["description"].replace("\n", " ")))
     if suite.record.get("notes"):
         blocks.append(Bullets(tuple(suite.record["notes"])))
+    found = tables.findings(suite)
+    if found:
+        blocks += [Paragraph(f"Findings ({suite.name}, generated from the results):"), Bullets(found)]
     blocks.append(tables.success_table(suite))
     by_scenario = tables.outcomes_by_scenario(suite)
     if by_scenario is not None and len(by_scenario.rows) <= 12:
@@ -120,7 +141,7 @@ def _suite_blocks(data: ResultsData, suite: SuiteData, out: Path) -> list[Block]
     if isinstance(success_map, dict) and {"x", "y"} <= set(success_map):
         _check_grid_paths(suite, "success_map", success_map["x"], success_map["y"])
         blocks.append(tables.goal_change_table(suite, success_map["x"], success_map["y"]))
-        path = figures.success_map(suite, success_map["x"], success_map["y"], out)
+        path = figures.success_map(suite, success_map["x"], success_map["y"], out, success_map.get("marks"))
         if path is not None:
             blocks.append(Figure(f"{suite.name}: outcome per change time and second goal, per stack", path))
     push = hints.get("push_envelope")
@@ -141,6 +162,9 @@ def _suite_blocks(data: ResultsData, suite: SuiteData, out: Path) -> list[Block]
     if scenario:
         for caption, path in figures.trace_figures(data.folder, suite, scenario, out):
             blocks.append(Figure(caption, path))
+    path = figures.capture_point_figure(suite, out)
+    if path is not None:
+        blocks.append(Figure(f"{suite.name}: capture point at touchdown, per stack", path))
     reasons = _failure_reasons(suite)
     if reasons is not None:
         blocks.append(reasons)
@@ -152,6 +176,9 @@ def _timing_blocks(data: ResultsData, suite: SuiteData, out: Path) -> list[Block
     path = figures.timing_figure(data.folder, suite, out)
     if path is not None:
         blocks.append(Figure(f"{suite.name}: distribution of compute per cycle", path))
+    path = figures.stage_boxes(data.folder, suite, out, tables.TIMING_STAGES)
+    if path is not None:
+        blocks.append(Figure(f"{suite.name}: compute per cycle per stage", path))
     return blocks
 
 
@@ -178,6 +205,7 @@ def build_blocks(data: ResultsData, out: Path) -> list[Block]:
         if data.environment
         else _env_table(environment(), "environment of this report (the bench recorded none)"),
         _suites_table(data),
+        _sessions_table(data),
     ]
     for suite in data.suites:
         blocks += _suite_blocks(data, suite, out)
@@ -203,5 +231,5 @@ def build_report(results: Path, out: Path | None = None) -> dict[str, Path]:
     markdown = out / "report.md"
     page = out / "report.html"
     markdown.write_text(to_markdown(blocks, out))
-    page.write_text(to_html(blocks, "Biped workbench: benchmark report"))
+    page.write_text(to_html(blocks, "Biped workbench: benchmark report", out))
     return {"markdown": markdown, "html": page, "figures": out}

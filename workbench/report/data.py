@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from workbench.errors import ConfigError
-from workbench.suites.results import RESULTS_NAME, read_json, read_rows
+from workbench.suites.results import RESULTS_NAME, read_json, read_rows, results_file
 
 
 @dataclass(frozen=True)
@@ -88,7 +88,7 @@ def load_results(folder: Path) -> ResultsData:
         ConfigError: the folder has no results file.
     """
     folder = Path(folder)
-    if not (folder / RESULTS_NAME).exists():
+    if results_file(folder) is None:
         raise ConfigError(f"{folder}: no {RESULTS_NAME} here (a folder written by `workbench bench --out`)")
     rows = read_rows(folder)
     names = list(dict.fromkeys(r["suite"] for r in rows))

@@ -62,8 +62,17 @@ def trace_figures(folder: Path, suite: SuiteData, scenario: str, out: Path) -> l
     return figures
 
 
-def success_map(suite: SuiteData, x_path: str, y_path: str, out: Path) -> Path | None:
-    """Outcome per (change time, second goal), one panel per stack and plant."""
+def success_map(
+    suite: SuiteData,
+    x_path: str,
+    y_path: str,
+    out: Path,
+    marks: Mapping[str, Mapping[str, Any]] | None = None,
+) -> Path | None:
+    """Outcome per (change time, second goal), one panel per stack and plant, on one colour scale.
+
+    ``marks``: label -> {x, y} grid points to outline on every panel (the paper's B and C).
+    """
     pairs = suite.pairs()
     rows = [r for r in suite.rows if x_path in (r["params"] or {}) and y_path in (r["params"] or {})]
     if not rows:
@@ -98,6 +107,12 @@ def success_map(suite: SuiteData, x_path: str, y_path: str, out: Path) -> Path |
         ax.set_yticks(range(len(ys)))
         ax.set_yticklabels(ys, fontsize=8)
         ax.set_title(label(stack, plant), fontsize=10)
+        for text, point in (marks or {}).items():
+            if point.get("y") in y_index:
+                mx, my = float(point["x"]), y_index[point["y"]]
+                ax.add_patch(plt.Rectangle((mx - step / 2, my - 0.5), step, 1.0, fill=False, lw=1.6, ec="k"))
+                ax.annotate(text, (mx, my - 0.5), xytext=(0, 3), textcoords="offset points", ha="center",
+                            fontsize=8, fontweight="bold")  # fmt: skip
         ax.set_xlabel(f"{x_path} [s]")
     handles = [Patch(color=c, label=n) for c, n in zip(OUTCOME_COLORS, OUTCOME_NAMES, strict=False)]
     handles[-1].set_edgecolor("0.5")
@@ -112,25 +127,81 @@ def success_map(suite: SuiteData, x_path: str, y_path: str, out: Path) -> Path |
 def push_figure(
     suite: SuiteData, envelope: Mapping[tuple[str, str], Mapping[float, float]], out: Path
 ) -> Path | None:
-    """Largest impulse survived per direction, one bar per stack and plant."""
+    """Largest impulse survived per direction, a polar curve per stack and plant."""
     directions = sorted({d for env in envelope.values() for d in env})
     if not directions:
         return None
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(9, 4))
-    width = 0.8 / max(len(envelope), 1)
-    for i, ((stack, plant), env) in enumerate(envelope.items()):
-        xs = np.arange(len(directions)) + (i - (len(envelope) - 1) / 2) * width
-        ax.bar(xs, [env.get(d, 0.0) for d in directions], width, label=label(stack, plant))
-    ax.set_xticks(range(len(directions)))
-    ax.set_xticklabels([f"{d:g}" for d in directions])
-    ax.set_xlabel("push direction [deg] (0 = forward, 90 = left)")
-    ax.set_ylabel("largest impulse survived [N s]")
-    ax.set_title(f"{suite.name}: largest impulse survived at every phase")
-    ax.grid(axis="y", alpha=0.3)
-    ax.legend(fontsize=8)
+    fig = plt.figure(figsize=(6.5, 5.5))
+    ax = fig.add_subplot(projection="polar")
+    theta = np.radians([*directions, directions[0]])
+    for (stack, plant), env in envelope.items():
+        radii = [env.get(d, 0.0) for d in directions]
+        ax.plot(theta, [*radii, radii[0]], "o-", lw=1.5, ms=4, label=label(stack, plant))
+    ax.set_theta_zero_location("E")
+    ax.set_xticks(np.radians(directions))
+    ax.set_xticklabels([f"{d:g}" for d in directions], fontsize=8)
+    ax.set_title(
+        f"{suite.name}: largest impulse survived at every phase [N s]\n(0 = forward, 90 = left)", fontsize=10
+    )
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
     fig.tight_layout()
     path = out / f"push-envelope-{_slug(suite.name)}.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def stage_boxes(folder: Path, suite: SuiteData, out: Path, stages: tuple[str, ...]) -> Path | None:
+    """Box plots of the compute per cycle of each stage, per stack (from the kept percentiles)."""
+    plt = _pyplot()
+    pairs = suite.pairs()
+    present = []
+    for stage in stages:
+        data = [_pooled_percentiles(folder, [r for r in suite.rows if (r["stack"], r["plant"]) == p], stage)
+                for p in pairs]  # fmt: skip
+        if any(d is not None and d.size for d in data):
+            present.append((stage, data))
+    if not present:
+        return None
+    fig, axes = plt.subplots(1, len(present), figsize=(3.2 * len(present), 4.2), squeeze=False, sharey=True)
+    for ax, (stage, data) in zip(axes[0], present, strict=True):
+        values = [d if d is not None and d.size else np.array([np.nan]) for d in data]
+        ax.boxplot(values, whis=(1, 99), showfliers=False)
+        ax.set_xticks(range(1, len(pairs) + 1))
+        ax.set_xticklabels([label(s, p) for s, p in pairs], rotation=60, ha="right", fontsize=7)
+        ax.set_yscale("log")
+        ax.set_title(stage, fontsize=10)
+        ax.grid(axis="y", alpha=0.3, which="both")
+    axes[0][0].set_ylabel("compute per cycle [us] (box: quartiles, whiskers: 1-99 %)")
+    fig.suptitle(f"{suite.name}: compute per cycle per stage", fontsize=10)
+    fig.tight_layout()
+    path = out / f"stages-{_slug(suite.name)}.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def capture_point_figure(suite: SuiteData, out: Path) -> Path | None:
+    """The capture-point error at touchdown per stack: the largest of each run, as box plots."""
+    pairs = suite.pairs()
+    data = [
+        [1e3 * r["touchdown_cp_error_max_m"] for r in suite.rows
+         if (r["stack"], r["plant"]) == p and isinstance(r.get("touchdown_cp_error_max_m"), (int, float))]
+        for p in pairs
+    ]  # fmt: skip
+    if not any(data):
+        return None
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(max(4.0, 1.1 * len(pairs) + 1.5), 4.0))
+    ax.boxplot([d if d else [np.nan] for d in data], whis=(0, 100))
+    ax.set_xticks(range(1, len(pairs) + 1))
+    ax.set_xticklabels([label(s, p) for s, p in pairs], rotation=30, ha="right", fontsize=8)
+    ax.set_ylabel("largest capture-point miss of the landed sole's centre [mm]")
+    ax.set_title(f"{suite.name}: capture point at touchdown (one value per run)", fontsize=10)
+    ax.grid(axis="y", alpha=0.3)
+    fig.tight_layout()
+    path = out / f"capture-point-{_slug(suite.name)}.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

@@ -1,5 +1,5 @@
-"""Rendering a report document to Markdown (images beside it) and self-contained HTML
-(images embedded as base64)."""
+"""Rendering a report document to Markdown (images beside it) and HTML: PNG figures embedded
+as base64, animations (WebP, GIF, MP4) referenced beside the page, so that it stays small."""
 
 from __future__ import annotations
 
@@ -35,10 +35,15 @@ class Bullets:
 
 @dataclass(frozen=True)
 class Figure:
-    """A PNG image with a caption."""
+    """An image (PNG, or an animation: WebP, GIF, MP4) with a caption."""
 
     caption: str
     path: Path
+
+    @property
+    def animated(self) -> bool:
+        """Whether it is an animation (referenced by the HTML page, not embedded)."""
+        return self.path.suffix in (".webp", ".gif", ".mp4")
 
 
 Block = Heading | Paragraph | Bullets | Table | Figure
@@ -81,12 +86,13 @@ th, td { border: 1px solid #bbb; padding: 0.25em 0.6em; text-align: right; }
 th { background: #f0f0f0; } td:first-child, th:first-child { text-align: left; }
 p.title { font-weight: bold; margin-bottom: 0.2em; }
 p.note { font-style: italic; color: #555; margin-top: 0; }
-figure { margin: 1em 0 2em; } figure img { max-width: 100%; } figcaption { font-style: italic; color: #555; }
+figure { margin: 1em 0 2em; } figure img, figure video { max-width: 100%; }
+figcaption { font-style: italic; color: #555; }
 """
 
 
-def to_html(blocks: list[Block], title: str) -> str:
-    """A self-contained HTML page (images embedded)."""
+def to_html(blocks: list[Block], title: str, folder: Path | None = None) -> str:
+    """An HTML page: PNG images embedded, animations referenced relative to ``folder`` (the page's)."""
     esc = html.escape
     parts = [
         f'<!DOCTYPE html>\n<html><head><meta charset="utf-8"><title>{esc(title)}</title>',
@@ -110,6 +116,15 @@ def to_html(blocks: list[Block], title: str) -> str:
             parts.append("</table>")
             if block.note:
                 parts.append(f'<p class="note">{esc(block.note)}</p>')
+        elif isinstance(block, Figure) and block.animated:
+            inside = folder is not None and block.path.is_relative_to(folder)
+            src = esc((block.path.relative_to(folder) if inside else block.path).as_posix())
+            media = (
+                f'<video src="{src}" autoplay loop muted controls></video>'
+                if block.path.suffix == ".mp4"
+                else f'<img alt="{esc(block.caption)}" src="{src}">'
+            )
+            parts.append(f"<figure>{media}<figcaption>{esc(block.caption)}</figcaption></figure>")
         elif isinstance(block, Figure):
             data = base64.b64encode(block.path.read_bytes()).decode()
             parts.append(

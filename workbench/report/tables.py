@@ -23,7 +23,10 @@ from workbench.suites.tally import tally
 from workbench.suites.worker import FAILED_OUTCOMES
 
 BASELINE_STACK = "rail-zmp"
-TIMING_STAGES = ("footstep", "com", "footstep+com", "locomotion", "ik", "plant", "cycle")
+TIMING_STAGES = (
+    "footstep", "com", "footstep+com", "locomotion", "stabilizer", "ik", "plant", "physics", "control",
+    "cycle",
+)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -415,3 +418,61 @@ def cross_plant_table(suite: SuiteData) -> Table | None:
         ("stack", "plants", "points", "same outcome", "fell on the first only", "fell on the second only"),
         tuple(rows),
     )
+
+
+def findings(suite: SuiteData) -> tuple[str, ...]:
+    """Sentences generated from a suite's numbers (none is written by hand).
+
+    Successes per stack and plant against the baseline stack, where the falls of each stack
+    happened in the step (the time left before a touchdown when the goal changed), the
+    largest capture-point miss at a touchdown, and the agreement between plants.
+    """
+    out: list[str] = []
+    criterion = suite.record.get("options", {}).get("success", "reached")
+    by_plant: dict[str, list] = {}
+    for t in tally(suite.rows):
+        by_plant.setdefault(t.plant, []).append(t)
+    for plant, ts in by_plant.items():
+        base = next((t for t in ts if t.stack == BASELINE_STACK), None)
+        for t in ts:
+            if base is not None and t is not base:
+                out.append(
+                    f"On {plant}, {t.stack} {criterion} {t.successes}/{t.runs} where {base.stack} "
+                    f"{criterion} {base.successes}/{base.runs}."
+                )
+        if base is None or len(ts) == 1:
+            for t in ts:
+                out.append(f"On {plant}, {t.stack} {criterion} {t.successes}/{t.runs}.")
+    for stack, plant in suite.pairs():
+        group = [r for r in suite.rows if (r["stack"], r["plant"]) == (stack, plant)]
+        falls = [r for r in group if r["outcome"] == "fell"]
+        times = [
+            r["change_time_to_touchdown_s"] for r in falls if r.get("change_time_to_touchdown_s") is not None
+        ]
+        if falls and len(times) == len(falls):
+            out.append(
+                f"Every {stack} fall on {plant} ({len(falls)}) is a goal change {1e3 * max(times):.0f} ms or "
+                f"less before a touchdown (the earliest {1e3 * min(times):.0f} ms)."
+            )
+        stalls = sum(r["outcome"] == "stalled" for r in group)
+        if stalls:
+            out.append(f"{stack} stalled in {stalls} run(s) on {plant}.")
+        cps = [
+            r["touchdown_cp_error_max_m"]
+            for r in group
+            if isinstance(r.get("touchdown_cp_error_max_m"), float)
+        ]
+        if cps and len(cps) >= 3:
+            out.append(
+                f"{stack} on {plant}: the capture point misses the landed sole's centre by at most "
+                f"{1e3 * max(cps):.1f} mm (the median of each run's largest miss: "
+                f"{1e3 * statistics.median(cps):.1f} mm)."
+            )
+    agreement = cross_plant_table(suite)
+    if agreement is not None:
+        for stack, plants, points, same, fell_a, fell_b in agreement.rows:
+            out.append(
+                f"{stack}: {plants} agree on {same} of {points} grid points "
+                f"({fell_a} / {fell_b} falls on one only)."
+            )
+    return tuple(out)

@@ -5,14 +5,19 @@ from __future__ import annotations
 import os
 import platform
 import socket
+import subprocess
 import sys
 import time
 from importlib import metadata
+from pathlib import Path
 from typing import Any
 
 from workbench import __version__
 
-LIBRARIES = ("numpy", "scipy", "placo", "pybullet", "qpsolvers", "osqp", "casadi", "dask", "distributed")
+LIBRARIES = (
+    "numpy", "scipy", "placo", "pybullet", "mujoco", "qpsolvers", "osqp", "daqp", "casadi", "dask",
+    "distributed",
+)  # fmt: skip
 NOT_INSTALLED = "not installed"
 
 
@@ -39,14 +44,36 @@ def library_versions(names: tuple[str, ...] = LIBRARIES) -> dict[str, str]:
     return versions
 
 
+def source_commit() -> str:
+    """The git commit of the source tree (``+``: with uncommitted changes), else ``unknown``."""
+    root = Path(__file__).resolve().parents[2]
+    try:
+        head = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "--short=12", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
+        if head.returncode != 0:
+            return "unknown"
+        dirty = subprocess.run(
+            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True, text=True, timeout=10,
+        )  # fmt: skip
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return head.stdout.strip() + ("+" if dirty.stdout.strip() else "")
+
+
 def environment() -> dict[str, Any]:
-    """Workbench version, date, host, CPU, load, Python and library versions."""
+    """Workbench version and commit, date, host, CPU, load, Python and library versions."""
     try:
         load = [round(x, 2) for x in os.getloadavg()]
     except OSError:
         load = []
     return {
         "workbench": __version__,
+        "commit": source_commit(),
         "date": time.strftime("%Y-%m-%d %H:%M:%S %z"),
         "host": socket.gethostname(),
         "cpu": cpu_model(),

@@ -18,6 +18,7 @@ not run again.
 from __future__ import annotations
 
 import csv
+import gzip
 import io
 import json
 import os
@@ -38,13 +39,14 @@ COLUMNS = (
     "goal_error_m", "goal_error_deg", "zmp_tracking_rms_m",
     "touchdown_cp_error_max_m", "touchdown_cp_error_rms_m", "touchdown_cp_outside_max_m",
     "target_delay_s", "zmp_delay_s", "push_phase", "push_time_to_touchdown_s",
+    "change_phase", "change_time_to_touchdown_s",
     "sim_time_s", "duration_s", "wall_time_s", "real_time_factor",
     "cycle_median_us", "locomotion_median_us",
     "timing_us", "stats", "worker", "finished_at", "workbench_version",
 )  # fmt: skip
 JSON_COLUMNS = ("params", "timing_us", "stats")
 BOOL_COLUMNS = ("success", "fell", "goal_reached")
-INT_COLUMNS = ("seed", "steps", "push_phase")
+INT_COLUMNS = ("seed", "steps", "push_phase", "change_phase")
 TEXT_COLUMNS = (
     "run_id", "suite", "stack", "stabilizer", "profile", "plant", "ik", "robot", "scenario", "outcome",
     "reason", "fall_reason", "worker", "finished_at", "workbench_version",
@@ -135,14 +137,24 @@ class ResultsWriter:
         self.close()
 
 
+def results_file(folder: Path) -> Path | None:
+    """``folder/results.csv``, else its compressed copy ``results.csv.gz`` (committed results), else None."""
+    for name in (RESULTS_NAME, RESULTS_NAME + ".gz"):
+        path = Path(folder) / name
+        if path.exists():
+            return path
+    return None
+
+
 def read_rows(folder: Path) -> list[dict[str, Any]]:
-    """Every complete row of ``folder/results.csv``, typed; a (suite, run_id) seen twice keeps
-    its last row. A malformed line (a run killed while writing) is skipped."""
-    path = Path(folder) / RESULTS_NAME
-    if not path.exists():
+    """Every complete row of ``folder/results.csv`` (or ``.gz``), typed; a (suite, run_id) seen
+    twice keeps its last row. A malformed line (a run killed while writing) is skipped."""
+    path = results_file(folder)
+    if path is None:
         return []
     rows: dict[tuple[str, str], dict[str, Any]] = {}
-    with open(path, newline="") as f:
+    opener = gzip.open if path.suffix == ".gz" else open
+    with opener(path, "rt", newline="") as f:
         reader = csv.reader(f)
         header = next(reader, None)
         if header is None:

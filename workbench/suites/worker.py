@@ -138,6 +138,11 @@ def _run(spec: RunSpec, config: RunConfig, deadline: float) -> RunOutput:
         row.update(target_delay_s=delays["target_delay_s"], zmp_delay_s=delays["zmp_delay_s"])
     if "push" in options.metrics and config.scenario.pushes:
         row.update(push_context(result.trace, config.scenario.pushes[0].t))
+    if len(config.scenario.goals) >= 2:
+        context = push_context(result.trace, config.scenario.last_goal.t)
+        row.update(
+            change_phase=context["push_phase"], change_time_to_touchdown_s=context["push_time_to_touchdown_s"]
+        )
     output = RunOutput(row)
     if options.keep_trace:
         step = max(1, int(round(options.trace_period / config.dt)))

@@ -147,3 +147,52 @@ def test_cross_plant_agreement_counts_same_outcomes_and_who_fell():
     table = cross_plant_table(SuiteData("t", {}, rows))
     assert table.rows == (("rail-zmp", "mujoco / pybullet", "4", "25.0%", "1", "1"),)
     assert cross_plant_table(SuiteData("t", {}, rows[:1] + rows[-1:])) is None
+
+
+def test_every_file_the_html_report_references_exists(tmp_path):
+    """The HTML page: PNGs embedded, every src/href that is not a data URI names a file beside the page."""
+
+    from workbench.report.render import Figure, Heading, to_html
+
+    png = tmp_path / "a.png"
+    png.write_bytes(b"\\x89PNG\\r\\n\\x1a\\n")
+    anim = tmp_path / "anim" / "walk.webp"
+    anim.parent.mkdir()
+    anim.write_bytes(b"RIFF0000WEBP")
+    page = tmp_path / "report.html"
+    page.write_text(to_html([Heading("h"), Figure("still", png), Figure("moving", anim)], "t", tmp_path))
+    refs = referenced_files(page)
+    assert refs == ["anim/walk.webp"]
+    assert all((page.parent / ref).exists() for ref in refs)
+
+
+def referenced_files(page):
+    """The src and href values of an HTML page that are files (not data URIs, anchors or URLs)."""
+    from html.parser import HTMLParser
+
+    class Refs(HTMLParser):
+        def __init__(self):
+            super().__init__()
+            self.refs = []
+
+        def handle_starttag(self, tag, attrs):
+            for name, value in attrs:
+                if name in ("src", "href") and value and not value.startswith(("data:", "#", "http")):
+                    self.refs.append(value)
+
+    parser = Refs()
+    parser.feed(page.read_text())
+    return parser.refs
+
+
+def test_every_committed_report_references_only_existing_files():
+    """Each results/*/report/report.html names only files that are committed beside it."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[3] / "results"
+    pages = sorted(root.glob("*/report/report.html")) if root.is_dir() else []
+    if not pages:
+        pytest.skip("no committed reports in this checkout")
+    for page in pages:
+        for ref in referenced_files(page):
+            assert (page.parent / ref).exists(), (page, ref)

@@ -1,0 +1,31 @@
+"""The README's headline table is the one the committed results give (regenerated and compared)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from workbench.report.headline import END, START, headline_markdown, readme_block, update_readme
+
+ROOT = Path(__file__).resolve().parents[3]
+
+
+def test_the_readme_headline_table_matches_the_committed_results():
+    """Regenerating the table from results/ gives the README's block, character for character."""
+    results = ROOT / "results"
+    if not results.is_dir():
+        pytest.skip("no committed results/ in this checkout")
+    assert readme_block(ROOT / "README.md") == headline_markdown(results)
+
+
+def test_update_rewrites_only_the_block(tmp_path):
+    """update_readme replaces the text between the markers and nothing else."""
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# title\n\n{START}\nold table\n{END}\n\nafter\n")
+    (tmp_path / "results").mkdir()
+    assert update_readme(readme, tmp_path / "results")
+    text = readme.read_text()
+    assert text.startswith("# title\n\n") and text.endswith(f"{END}\n\nafter\n")
+    assert "old table" not in text and "| stack | plant |" in text
+    assert not update_readme(readme, tmp_path / "results")  # unchanged the second time
