@@ -59,8 +59,9 @@ def main() -> None:
             cold_inputs.append((goal, left, right))
     print("per cycle, all cycles of all runs:")
     stages = (
-        "footstep", "com", "footstep+com", "locomotion", "stabilizer", "ik", "plant", "physics", "control", "cycle"
-    )
+        "footstep", "com", "footstep+com", "locomotion", "stabilizer",
+        "ik", "plant", "physics", "control", "cycle",
+    )  # fmt: skip
     for stage in (s for s in stages if s in per_stage):
         print(f"  {stage:13s} {_stats(np.concatenate(per_stage[stage]))}")
     rail = VirtualRail(VirtualRailParams(), config.robot, config.dt)

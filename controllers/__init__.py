@@ -21,7 +21,7 @@ from controllers.types import Command, ComState, Foot, FootstepPlan, Observation
 OPTIONAL_MODULES = (
     ("controllers.ik.placo_ik", IK_STAGES, "placo", "pip install placo"),
     ("controllers.ik.lm_ik", IK_STAGES, "lm", "pip install pin (pinocchio, also brought by placo)"),
-    ("controllers.mpc.herdt", LOCOMOTION_STAGES, "herdt-mpc", "pip install qpsolvers osqp"),
+    ("controllers.mpc.herdt", LOCOMOTION_STAGES, "herdt-mpc", "pip install qpsolvers osqp daqp"),
     ("controllers.com.preview", COM_STAGES, "preview", "pip install scipy"),
     ("controllers.walk.placo_walk", LOCOMOTION_STAGES, "placo-walk", "pip install placo"),
 )

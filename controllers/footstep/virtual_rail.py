@@ -237,11 +237,7 @@ class VirtualRail(FootstepStage):
         super().__init__(params, robot, dt)
         self.w = params.rail_half_width if params.rail_half_width is not None else robot.rail_half_width
         polygon = params.region if params.region is not None else robot.step_region
-        yaw_range = (
-            params.region_yaw
-            if params.region_yaw is not None
-            else robot.step_yaw_range
-        )
+        yaw_range = params.region_yaw if params.region_yaw is not None else robot.step_yaw_range
         self.region = StepRegion(polygon, yaw_range)
         canonical = (0.0, 2.0 * self.w)
         if not (self.region.contains(*canonical) and yaw_range[0] <= 0.0 <= yaw_range[1]):

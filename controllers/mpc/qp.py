@@ -1,12 +1,19 @@
-"""QP back-ends behind one call: qpsolvers' solvers and CasADi's ``conic`` plugins.
+"""QP back-ends behind one call: DAQP directly, qpsolvers' solvers and CasADi's ``conic`` plugins.
 
 A problem is ``min 1/2 x' P x + q' x  s.t.  G x <= h`` with dense numpy matrices (the MPC
 builds it once per solve). :func:`make_backend` turns a solver name into a backend:
 
-- a qpsolvers solver name (``osqp``, ``daqp``, ``proxqp``, ``clarabel``, ``quadprog``) is
-  solved through ``qpsolvers.solve_problem``; OSQP and Clarabel get CSC matrices, the
-  others dense ones. The initial guess is passed as ``initvals`` (a warm start for OSQP
-  and ProxQP; DAQP, quadprog and Clarabel ignore it);
+- ``daqp`` (the MPC's default) calls DAQP directly, in the least-distance form DAQP works in:
+  with ``P = L L'`` and ``z = L' x`` the problem is ``min 1/2 |z|^2 + (L^-1 q)' z  s.t.
+  (G L^-T) z <= h``, solved with an identity Hessian, so that DAQP does not factorise
+  ``P`` at each solve: ``L^-1`` is kept under the caller's ``P_key`` (a ``P`` that is not
+  positive definite goes to DAQP as it is). The initial guess warm-starts DAQP's working
+  set: the constraints within ``ACTIVE_TOLERANCE`` of their bound at ``x0`` start active (a
+  failure from that working set is retried cold);
+- the other qpsolvers names (``osqp``, ``proxqp``, ``clarabel``, ``quadprog``) are solved
+  through ``qpsolvers.solve_problem``; OSQP and Clarabel get CSC matrices (``P``'s kept
+  under ``P_key``), the others dense ones. The initial guess is passed as ``initvals`` (a
+  warm start for OSQP and ProxQP; quadprog and Clarabel ignore it);
 - ``casadi-PLUGIN`` (``casadi-osqp``, ``casadi-qpoases``, ...) solves the same matrices
   through ``casadi.conic``. A conic object needs its sparsity up front, so one is built and
   cached per problem shape (dense patterns); ``x0`` and the previous multipliers warm-start
@@ -14,6 +21,9 @@ builds it once per solve). :func:`make_backend` turns a solver name into a backe
 
 Every solve returns a :class:`QpOutcome` (found, status, iterations, time); a solver that
 raises or reports failure gives ``found=False`` with the reason, never an exception.
+``P_key`` (optional, any hashable) stands for ``P``'s contents: two solves given equal keys
+have equal ``P``, so that what a back-end derives from ``P`` alone is computed once per key
+(the last ``FACTOR_CACHE_SIZE`` keys are kept).
 An unknown or uninstalled name is a :class:`~controllers.params.ParameterError` listing the
 installed ones.
 """
@@ -24,6 +34,8 @@ import contextlib
 import importlib.util
 import time
 import warnings
+from collections import OrderedDict
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
@@ -34,13 +46,19 @@ from controllers.params import ParameterError
 from controllers.quiet import silenced_fds
 
 QPSOLVERS_NAMES = ("osqp", "daqp", "proxqp", "clarabel", "quadprog")
-"""qpsolvers back-ends this module supports (when installed)."""
+"""Solver names this module supports (when installed): qpsolvers ones, and ``daqp`` called directly."""
 CASADI_PLUGINS = ("osqp", "qpoases", "proxqp", "daqp", "highs", "qrqp")
 """CasADi conic plugins this module supports (when CasADi has them)."""
 _SPARSE_INPUT = frozenset({"osqp", "clarabel"})
 # qrqp started from the previous problem's multipliers (rows that now mean other
 # constraints) fails ("failed to calculate search direction", then its iteration limit)
 _NO_DUAL_WARM_START = frozenset({"qrqp"})
+
+
+ACTIVE_TOLERANCE = 1e-6
+"""A constraint is in DAQP's initial working set when ``G x0 >= h - ACTIVE_TOLERANCE`` (``h``'s units)."""
+FACTOR_CACHE_SIZE = 2048
+"""How many ``P_key``s a back-end keeps what it derived from ``P`` for."""
 
 
 @dataclass(frozen=True)
@@ -56,12 +74,16 @@ class QpOutcome:
 
 @lru_cache(maxsize=1)
 def available_solvers() -> tuple[str, ...]:
-    """Installed solver names: qpsolvers ones, then ``casadi-PLUGIN`` ones."""
+    """Installed solver names: ``daqp`` and the qpsolvers ones, then ``casadi-PLUGIN`` ones."""
     names: list[str] = []
+    reached: set[str] = set()
+    if importlib.util.find_spec("daqp") is not None:
+        reached.add("daqp")
     if importlib.util.find_spec("qpsolvers") is not None:
         import qpsolvers
 
-        names += [n for n in QPSOLVERS_NAMES if n in qpsolvers.available_solvers]
+        reached.update(qpsolvers.available_solvers)
+    names += [n for n in QPSOLVERS_NAMES if n in reached]
     if importlib.util.find_spec("casadi") is not None:
         import casadi
 
@@ -77,8 +99,33 @@ def check_solver(name: str) -> None:
         return
     known = (*QPSOLVERS_NAMES, *(f"casadi-{p}" for p in CASADI_PLUGINS))
     why = "not installed" if name in known else "unknown QP solver"
-    hint = " (pip install qpsolvers[open_source_solvers] casadi)" if name in known else ""
+    hint = " (pip install daqp qpsolvers[open_source_solvers] casadi)" if name in known else ""
     raise ParameterError(f"solver = {name!r}: {why}{hint}; installed: {', '.join(installed) or '(none)'}")
+
+
+_MISSING = object()
+
+
+class _KeyedCache:
+    """What was derived from ``P``, by ``P_key``, the last ``size`` keys (least recently used out)."""
+
+    def __init__(self, size: int = FACTOR_CACHE_SIZE) -> None:
+        self.size = size
+        self._items: OrderedDict[Hashable, Any] = OrderedDict()
+
+    def get(self, key: Hashable | None, make: Callable[[], Any]) -> Any:
+        """The item under ``key``, made by ``make()`` when missing (always made for a None key)."""
+        if key is None:
+            return make()
+        items = self._items
+        item = items.get(key, _MISSING)
+        if item is _MISSING:
+            item = items[key] = make()
+            if len(items) > self.size:
+                items.popitem(last=False)
+        else:
+            items.move_to_end(key)
+        return item
 
 
 class QpBackend:
@@ -87,10 +134,87 @@ class QpBackend:
     name: str = ""
 
     def solve(
-        self, P: np.ndarray, q: np.ndarray, G: np.ndarray, h: np.ndarray, x0: np.ndarray | None = None
+        self,
+        P: np.ndarray,
+        q: np.ndarray,
+        G: np.ndarray,
+        h: np.ndarray,
+        x0: np.ndarray | None = None,
+        P_key: Hashable | None = None,
     ) -> QpOutcome:
-        """Solve ``min 1/2 x'Px + q'x s.t. Gx <= h`` from the guess ``x0``."""
+        """Solve ``min 1/2 x'Px + q'x s.t. Gx <= h`` from the guess ``x0`` (``P_key``: module docstring)."""
         raise NotImplementedError
+
+
+_DAQP_STATUS = {
+    1: "optimal",
+    2: "soft optimal",
+    -1: "infeasible",
+    -2: "cycling",
+    -3: "unbounded",
+    -4: "iteration limit",
+    -5: "nonconvex",
+    -6: "overdetermined initial working set",
+}
+
+
+class DaqpBackend(QpBackend):
+    """DAQP called directly, in least-distance form, warm-started from ``x0`` (module docstring).
+
+    DAQP uses its own tolerances and iteration limit.
+    """
+
+    name = "daqp"
+
+    def __init__(self) -> None:
+        import daqp
+
+        self._daqp = daqp
+        self._factors = _KeyedCache()
+        self._identity: dict[int, np.ndarray] = {}
+
+    def _factor(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(L^-1, L^-T)`` with ``P = L L'``, or None when ``P`` is not positive definite."""
+        try:
+            inverse = np.linalg.inv(np.linalg.cholesky(P))
+        except np.linalg.LinAlgError:
+            return None
+        return inverse, np.ascontiguousarray(inverse.T)
+
+    def solve(self, P, q, G, h, x0=None, P_key=None):
+        daqp = self._daqp
+        t0 = time.perf_counter_ns()
+        try:
+            factor = self._factors.get(P_key, lambda: self._factor(P))
+            h = np.array(h, dtype=float)  # DAQP takes writeable arrays only
+            if factor is None:
+                H, f, A, back = (
+                    np.array(P, dtype=float),
+                    np.array(q, dtype=float),
+                    np.array(G, dtype=float),
+                    None,
+                )
+            else:
+                inverse, inverse_t = factor
+                n = len(q)
+                H = self._identity.get(n)
+                if H is None:
+                    H = self._identity[n] = np.eye(n)
+                f, A, back = inverse @ q, G @ inverse_t, inverse_t
+            sense = None if x0 is None else (G @ x0 >= h - ACTIVE_TOLERANCE).astype(np.intc)
+            z, _, exitflag, info = daqp.solve(H, f, A, h, None, sense)
+            iterations = int(info["iterations"])
+            if exitflag <= 0 and sense is not None:  # retried without the guess
+                z, _, exitflag, info = daqp.solve(H, f, A, h)
+                iterations += int(info["iterations"])
+        except Exception as exc:  # noqa: BLE001 - a failing solver is an outcome, not a crash
+            return QpOutcome(
+                False, f"error: {type(exc).__name__}: {exc}", -1, time.perf_counter_ns() - t0, None
+            )
+        found = exitflag > 0 and bool(np.all(np.isfinite(z)))
+        x = (back @ z if back is not None else z) if found else None
+        elapsed = time.perf_counter_ns() - t0
+        return QpOutcome(found, _DAQP_STATUS.get(exitflag, f"exitflag {exitflag}"), iterations, elapsed, x)
 
 
 class QpsolversBackend(QpBackend):
@@ -112,6 +236,7 @@ class QpsolversBackend(QpBackend):
         self._qpsolvers = qpsolvers
         self._csc = sp.csc_matrix
         self._sparse = name in _SPARSE_INPUT
+        self._sparse_P = _KeyedCache()
         if name == "osqp":
             self._options: dict[str, Any] = {
                 "eps_abs": eps, "eps_rel": eps, "polish": True, "max_iter": max_iter, "verbose": False,
@@ -124,12 +249,14 @@ class QpsolversBackend(QpBackend):
         else:
             self._options = {}
 
-    def solve(self, P, q, G, h, x0=None):
+    def solve(self, P, q, G, h, x0=None, P_key=None):
         qpsolvers = self._qpsolvers
         t0 = time.perf_counter_ns()
         try:
             if self._sparse:
-                problem = qpsolvers.Problem(self._csc(P), q, self._csc(G), h)
+                problem = qpsolvers.Problem(
+                    self._sparse_P.get(P_key, lambda: self._csc(P)), q, self._csc(G), h
+                )
             else:
                 problem = qpsolvers.Problem(P, q, G, h)
             quiet = silenced_fds() if self.name == "osqp" else contextlib.nullcontext()  # polish notes
@@ -210,7 +337,7 @@ class CasadiBackend(QpBackend):
             self._solvers[key] = solver
         return solver
 
-    def solve(self, P, q, G, h, x0=None):
+    def solve(self, P, q, G, h, x0=None, P_key=None):
         n, m = P.shape[0], G.shape[0]
         t0 = time.perf_counter_ns()
         try:
@@ -248,4 +375,6 @@ def make_backend(name: str, eps: float = 1e-5, max_iter: int = 4000) -> QpBacken
     check_solver(name)
     if name.startswith("casadi-"):
         return CasadiBackend(name.removeprefix("casadi-"), eps, max_iter)
+    if name == "daqp":
+        return DaqpBackend()
     return QpsolversBackend(name, eps, max_iter)

@@ -12,7 +12,18 @@ from typing import Any
 
 from workbench import __version__
 
-LIBRARIES = ("numpy", "scipy", "placo", "pybullet", "qpsolvers", "osqp", "casadi", "dask", "distributed")
+LIBRARIES = (
+    "numpy",
+    "scipy",
+    "placo",
+    "pybullet",
+    "qpsolvers",
+    "osqp",
+    "daqp",
+    "casadi",
+    "dask",
+    "distributed",
+)
 NOT_INSTALLED = "not installed"
 
 

@@ -26,20 +26,27 @@ class _Plan:
     variables: tuple[int, ...]  # absolute footstep numbers of the variables
     n: int
     v_ref: np.ndarray  # (N, 2) previewed reference velocity over the intervals [m/s]
+    # the same as floats, per sample: what the cycles read
+    _jerks: list[tuple[float, float]] = field(init=False, repr=False)
+    _v_ref: list[tuple[float, float]] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self._jerks = list(zip(self.ux.tolist(), self.uy.tolist(), strict=True))
+        self._v_ref = [(vx, vy) for vx, vy in np.asarray(self.v_ref).tolist()]
 
     def reference_velocity(self, k: int) -> tuple[float, float]:
         """Previewed reference velocity over cycle ``k`` (0 after the horizon)."""
         j = bisect.bisect_right(self.boundaries, k)
         if j >= len(self.boundaries):
             return 0.0, 0.0
-        return float(self.v_ref[j, 0]), float(self.v_ref[j, 1])
+        return self._v_ref[j]
 
     def jerk(self, k: int) -> tuple[float, float]:
         """Planned jerk over cycle ``k`` (0 after the horizon)."""
         j = bisect.bisect_right(self.boundaries, k)
         if j >= len(self.boundaries):
             return 0.0, 0.0
-        return float(self.ux[j]), float(self.uy[j])
+        return self._jerks[j]
 
 
 @dataclass

@@ -48,7 +48,10 @@ class HerdtMpcParams:
         choices=("capture", "none"),
     )
     weight_zmp: float = param(
-        1e-6, "-", "beta: ZMP centring weight (Herdt: 1e-6; the pybullet-mighty-herdt profile takes 10)", gt=0.0
+        1e-6,
+        "-",
+        "beta: ZMP centring weight (Herdt: 1e-6; the pybullet-mighty-herdt profile takes 10)",
+        gt=0.0,
     )
     double_support: str = param(
         "landing",
@@ -91,7 +94,7 @@ class HerdtMpcParams:
         gt=0.0,
     )
     solver: str = param(
-        "osqp", "-", "QP back-end: a qpsolvers name or casadi-PLUGIN (see controllers.mpc.qp)"
+        "daqp", "-", "QP back-end: daqp, a qpsolvers name or casadi-PLUGIN (see controllers.mpc.qp)"
     )
     qp_eps: float = param(1e-5, "-", "OSQP / ProxQP absolute and relative tolerance", gt=0.0)
     qp_max_iter: int = param(4000, "-", "OSQP iteration limit", ge=1)

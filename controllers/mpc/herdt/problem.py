@@ -1,12 +1,57 @@
 """The QP of one solve of Herdt et al.'s MPC: supports, footsteps, the conditioned variables, the
-velocity term."""
+velocity term, and how it is built in real time.
+
+The problem (``controllers.mpc.herdt`` and ``docs/design/herdt-mpc.md`` give the model):
+variables ``y = [E_x, F_x, E_y, F_y]``, the COM-ZMP offsets ``e_j = xdd_j / zeta^2`` at the
+N samples and the ``m`` footstep positions per axis; jerks ``U = T E + t xdd_0``
+(:func:`offset_map`). Per axis, with ``W = diag(w)``, ``w_j = d_j / T_s``::
+
+    Z = Zu E + Zs c + o                 ZMP (the CoP: ``o`` the legs' offset)
+    V = Vu E + Vs c (- past term)       tracked velocity: instantaneous, or the mean over the
+                                        window before each sample (:func:`mean_velocity_map`)
+    r = S F + r0                        ZMP reference: ``S`` (N, m) the share of each footstep
+                                        variable in the sole holding a sample, ``r0`` the rest
+    cost  alpha/2 |V - v_ref|_W^2 + beta/2 |Z - r|_W^2 + gamma/2 |U|_W^2
+
+so that the Hessian's blocks are the same for x and y::
+
+    H_EE = alpha Vu' W Vu + beta Zu' W Zu + gamma T' W T,  H_EF = -beta Zu' W S,
+    H_FF = beta S' W S
+
+and the objective is scaled so that ``max diag P = OBJECTIVE_SCALE``. A ZMP constraint row
+``n' z <= b`` of sample ``j`` (a sole normal rotated by its yaw, a hull edge, or a transfer
+row) is ``[n_x K_j, n_y K_j] y <= b - n' (Zs_j c + o)`` with ``K_j = [Zu_j, -S'_j]``
+(``S'`` the shares in the constraint: zero for a hull sample, whose soles are both known);
+the terminal capture point uses ``K = [Cu, -S'_N]`` with the last sample's rows. Footstep
+``i`` inside the region relative to the previous foot: ``A R(yaw_prev) (p_i - p_prev) <= b``
+with the region's rows mirrored for a right foot.
+
+Build (what a real-time implementation computes once, and what per solve):
+
+- *grid terms* (:func:`_grid_terms`, cached on the intervals, ``zeta``, the sampling period,
+  the weights and the velocity window): ``T, t``, ``Zu, Zs``, ``Vu, Vs``, the capture-point
+  rows, ``H_EE`` and the maps from residuals to the gradient; with ``mean`` the window's
+  interpolation between sample times and which samples' windows start before now;
+- *pattern terms* (:func:`_pattern_terms`, cached on the grid terms and the support pattern
+  of a :class:`SupportPlan`: which sole holds which sample with which share, which samples a
+  hull or a transfer holds, which have a reference override): ``S``, ``S'``, the whole
+  scaled ``P`` and its scale, the gradient maps, the ZMP rows' layout and their rows
+  ``K_j`` on the variables;
+- per solve: the constant terms ``Zs c``, ``Vs c`` (and the past COM positions in the
+  window), the reference ``r0``, the gradient ``q``, the sole normals rotated by the
+  previewed yaws (one table row per sole, gathered for every single-sole sample; a transfer
+  sample's rows one by one), the right-hand side ``h`` and the footstep-region rows.
+
+The pre-optimisation build (one loop over the samples, everything rebuilt per solve) is
+kept as ``tests/controllers/mpc/reference_qp.py``; the tests pin this one against it.
+"""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import Any
 
 import numpy as np
 
@@ -14,6 +59,8 @@ from controllers.geometry import halfplanes
 from controllers.mpc.prediction import prediction
 from controllers.types import Foot, Pose2
 from robots import Sole
+
+Polygon = tuple[tuple[float, float], ...]
 
 # ---------------------------------------------------------------------------------------
 # The QP of one solve
@@ -41,10 +88,104 @@ class SampleSupport:
     """
 
     foot: FootRef  # the sole (or, with a hull, the sole whose centre the ZMP is drawn to)
-    hull: tuple[tuple[float, float], ...] | None = None  # world polygon, CCW, when both known
+    hull: Polygon | None = None  # world polygon, CCW, when both known
     centre: tuple[float, float] | None = None  # ZMP reference override (standing: mid-soles)
     previous: FootRef | None = None  # a transfer: the sole the ZMP leaves
     share: float = 1.0  # [-] a transfer: how far it has moved from ``previous`` to ``foot``
+
+
+@dataclass(frozen=True, eq=False)
+class SupportPlan:
+    """What holds the ZMP at each of the N samples, one tuple entry per sample.
+
+    The same description as one :class:`SampleSupport` per sample (:meth:`samples`,
+    :meth:`from_samples`), in the form the build uses: sample ``j`` is held by sole
+    ``feet[foot[j]]``; a transfer leaves ``feet[previous[j]]`` (-1: no transfer) with
+    ``share[j]`` (1 without a transfer); ``hull[j]`` indexes ``hulls`` (-1: no hull);
+    ``centre[j]``, when not None, overrides the ZMP reference. ``variables`` (the footstep
+    numbers of the unknown soles that hold a sample, in order: the QP's footsteps),
+    ``columns`` (each sole's variable column, -1 for a known or unused one) and ``pattern``
+    (what the cached pattern terms depend on) follow.
+    """
+
+    feet: tuple[FootRef, ...]
+    foot: tuple[int, ...]
+    previous: tuple[int, ...]
+    share: tuple[float, ...]
+    hull: tuple[int, ...]
+    hulls: tuple[Polygon, ...]
+    centre: tuple[tuple[float, float] | None, ...]
+    variables: tuple[int, ...] = field(init=False)
+    columns: tuple[int, ...] = field(init=False)
+    pattern: _Pattern = field(init=False)
+
+    def __post_init__(self) -> None:
+        feet = self.feet
+        used = set(self.foot) | set(self.previous)
+        variables = tuple(sorted({feet[i].index for i in used if i >= 0 and feet[i].pose is None}))
+        col = {index: i for i, index in enumerate(variables)}
+        columns = tuple(col.get(f.index, -1) if f.pose is None else -1 for f in feet)
+        object.__setattr__(self, "variables", variables)
+        object.__setattr__(self, "columns", columns)
+        object.__setattr__(self, "pattern", _Pattern(self))
+
+    @classmethod
+    def from_samples(cls, supports: Sequence[SampleSupport]) -> SupportPlan:
+        """The plan of one :class:`SampleSupport` per sample."""
+        feet: dict[FootRef, int] = {}
+        hulls: dict[Polygon, int] = {}
+        foot, previous, share, hull = [], [], [], []
+        for s in supports:
+            foot.append(feet.setdefault(s.foot, len(feet)))
+            transfer = s.previous is not None
+            previous.append(feet.setdefault(s.previous, len(feet)) if transfer else -1)
+            share.append(float(s.share) if transfer else 1.0)
+            hull.append(hulls.setdefault(s.hull, len(hulls)) if s.hull is not None else -1)
+        centre = tuple(
+            None if s.centre is None else (float(s.centre[0]), float(s.centre[1])) for s in supports
+        )
+        return cls(tuple(feet), tuple(foot), tuple(previous), tuple(share), tuple(hull), tuple(hulls), centre)
+
+    def samples(self) -> tuple[SampleSupport, ...]:
+        """One :class:`SampleSupport` per sample."""
+        feet = self.feet
+        return tuple(
+            SampleSupport(
+                feet[foot],
+                hull=self.hulls[hull] if hull >= 0 else None,
+                centre=centre,
+                previous=feet[previous] if previous >= 0 else None,
+                share=share if previous >= 0 else 1.0,
+            )
+            for foot, previous, share, hull, centre in zip(
+                self.foot, self.previous, self.share, self.hull, self.centre, strict=True
+            )
+        )
+
+
+class _Pattern:
+    """The support pattern of a plan, hashable: equal patterns have equal pattern terms."""
+
+    __slots__ = ("_hash", "key", "plan")
+
+    def __init__(self, plan: SupportPlan) -> None:
+        self.plan = plan  # the first plan of this pattern (what the terms are computed from)
+        self.key = (
+            plan.columns,
+            plan.foot,
+            plan.previous,
+            plan.share,
+            plan.hull,
+            tuple(len(h) for h in plan.hulls),
+            tuple(c is not None for c in plan.centre),
+        )
+        self._hash = hash(self.key)
+
+    def __hash__(self) -> int:
+        return self._hash
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, _Pattern) and self.key == other.key
 
 
 @dataclass(frozen=True)
@@ -64,6 +205,8 @@ class HerdtQp:
     The solver's variables ``y = [E_x, F_x, E_y, F_y]`` are the COM-ZMP offsets
     ``e_j = xdd_j / zeta^2`` at the samples and the footstep positions, all in metres
     (module docstring, "Conditioning"); the jerks are ``U = T_e E + t`` per axis.
+    ``P_key`` stands for ``P``'s contents (equal keys, equal ``P``): a back-end may keep
+    what it derives from ``P`` under it.
     """
 
     P: np.ndarray
@@ -73,7 +216,7 @@ class HerdtQp:
     intervals: tuple[float, ...]  # [s]
     c_x: tuple[float, float, float]
     c_y: tuple[float, float, float]
-    supports: tuple[SampleSupport, ...]
+    plan: SupportPlan
     steps: tuple[StepPreview, ...]  # previewed footsteps in order (known ones included)
     variables: tuple[int, ...]  # footstep numbers that are decision variables, in order
     support_pose: Pose2 | None  # stance foot the first footstep is relative to
@@ -81,6 +224,12 @@ class HerdtQp:
     zeta: float
     x0: np.ndarray | None = None  # warm start
     v_preview: np.ndarray | None = None  # (N, 2) [m/s], the previewed reference over the intervals
+    P_key: object = None
+
+    @property
+    def supports(self) -> tuple[SampleSupport, ...]:
+        """What holds the ZMP at each sample, one :class:`SampleSupport` each."""
+        return self.plan.samples()
 
     @property
     def n_jerk(self) -> int:
@@ -89,28 +238,33 @@ class HerdtQp:
 
     def jerks(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Jerks along x and y [m/s^3] over the N intervals, from the solver variables ``x``."""
-        n, m = self.n_jerk, len(self.variables)
+        n = self.n_jerk
         z2 = self.zeta * self.zeta
-        d = np.asarray(self.intervals)
-        out = []
-        for c, e in ((self.c_x, x[:n]), (self.c_y, x[n + m : 2 * n + m])):
-            previous = np.concatenate(([c[2] / z2], e[:-1]))
-            out.append(z2 * (e - previous) / d)
-        return out[0], out[1]
+        e = np.asarray(x).reshape(2, -1)[:, :n]  # the offsets along x and y
+        previous = np.empty_like(e)
+        previous[:, 0] = (self.c_x[2] / z2, self.c_y[2] / z2)
+        previous[:, 1:] = e[:, :-1]
+        u = z2 * (e - previous) / _intervals_array(self.intervals)
+        return u[0], u[1]
 
     def variables_from(self, ux: np.ndarray, uy: np.ndarray, fx: np.ndarray, fy: np.ndarray) -> np.ndarray:
         """Solver variables of jerks ``ux, uy`` and footstep positions ``fx, fy`` (:meth:`jerks` inverted)."""
         z2 = self.zeta * self.zeta
-        d = np.asarray(self.intervals)
-        ex = self.c_x[2] / z2 + np.cumsum(d * ux) / z2
-        ey = self.c_y[2] / z2 + np.cumsum(d * uy) / z2
-        return np.concatenate((ex, fx, ey, fy))
+        n, m = self.n_jerk, len(fx)
+        y = np.empty((2, n + m))
+        np.cumsum(_intervals_array(self.intervals) * np.array((ux, uy)), axis=1, out=y[:, :n])
+        y[:, :n] /= z2
+        y[0, :n] += self.c_x[2] / z2
+        y[1, :n] += self.c_y[2] / z2
+        y[0, n:] = fx
+        y[1, n:] = fy
+        return y.ravel()
 
     def unpack(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[int, Pose2]]:
         """Jerks along x and y [m/s^3] and every previewed footstep pose by number."""
         n, m = self.n_jerk, len(self.variables)
         ux, uy = self.jerks(x)
-        fx, fy = x[n : n + m], x[2 * n + m :]
+        fx, fy = x[n : n + m].tolist(), x[2 * n + m :].tolist()
         poses = {}
         col = {index: i for i, index in enumerate(self.variables)}
         for step in self.steps:
@@ -118,7 +272,7 @@ class HerdtQp:
                 poses[step.index] = step.known
             elif step.index in col:
                 i = col[step.index]
-                poses[step.index] = Pose2(float(fx[i]), float(fy[i]), step.yaw)
+                poses[step.index] = Pose2(fx[i], fy[i], step.yaw)
         return ux, uy, poses
 
     def zmp(self, x: np.ndarray) -> np.ndarray:
@@ -128,14 +282,16 @@ class HerdtQp:
         return np.column_stack((pr.Pzs @ self.c_x + pr.Pzu @ ux, pr.Pzs @ self.c_y + pr.Pzu @ uy))
 
 
-def _sole_rows(yaw: float, sole: Sole, margin: float) -> tuple[np.ndarray, np.ndarray]:
-    """Unit normals (4, 2) and bounds of the shrunk sole rectangle, in the world orientation."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    normals = np.array([[c, s], [-c, -s], [-s, c], [s, -c]])
-    bounds = np.array(
-        [sole.x_max - margin, -(sole.x_min + margin), sole.y_max - margin, -(sole.y_min + margin)]
-    )
-    return normals, bounds
+# ---------------------------------------------------------------------------------------
+# What depends on the grid only (cached)
+
+
+@lru_cache(maxsize=512)
+def _intervals_array(intervals: tuple[float, ...]) -> np.ndarray:
+    """The intervals as a read-only array (cached)."""
+    d = np.array(intervals)
+    d.flags.writeable = False
+    return d
 
 
 @lru_cache(maxsize=256)
@@ -157,40 +313,257 @@ def offset_map(intervals: tuple[float, ...], zeta: float) -> tuple[np.ndarray, n
     return T, t
 
 
-@dataclass(frozen=True)
-class _OffsetPrediction:
-    """Grid-only products of the offset formulation (cached): ``M U = (M T) E + (M t) xdd_0``."""
+@lru_cache(maxsize=512)
+def _window_starts(
+    intervals: tuple[float, ...], window: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Where the window before each sample starts: ``(i, u, past, past_rows, t_past)`` (cached).
 
-    T: np.ndarray  # (N, N) jerks from offsets
-    t: np.ndarray  # (N,) jerks from xdd_0
-    Zu: np.ndarray  # ZMP rows on E
-    zt: np.ndarray  # ZMP column of xdd_0
-    Vu: np.ndarray  # instantaneous velocity rows on E
-    vt: np.ndarray
-    Cu: np.ndarray  # (N,) capture point at the last sample, on E
-    ct: float
-    Cs: np.ndarray  # (3,) capture point at the last sample, on the initial state
-    H_jerk: np.ndarray  # T' W T, W = diag(d / T_s)
+    For a sample whose window starts after now, the start lies between the sample times
+    ``times[i - 1]`` and ``times[i]`` (``times`` are 0 and the sample times) at fraction ``u``;
+    ``past`` marks the others, ``past_rows`` are their indices and ``t_past`` [s] <= 0 their
+    starts.
+    """
+    times = np.concatenate(([0.0], np.cumsum(intervals)))
+    t_back = times[1:] - window
+    past = t_back <= 1e-9
+    i = np.clip(np.searchsorted(times, t_back - 1e-9), 1, len(intervals))
+    u = np.clip((t_back - times[i - 1]) / (times[i] - times[i - 1]), 0.0, 1.0)
+    out = (i, u, past, np.nonzero(past)[0], t_back[past])
+    for array in out:
+        array.flags.writeable = False
+    return out
+
+
+def _interpolated(rows: np.ndarray, i: np.ndarray, u: np.ndarray, past: np.ndarray) -> np.ndarray:
+    """``rows`` (N + 1, K) at the window starts: linear between sample times, zero before now."""
+    out = (1.0 - u)[:, None] * rows[i - 1] + u[:, None] * rows[i]
+    out[past] = 0.0
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class _WindowTerms:
+    """The grid part of the COM's mean velocity over a window before each sample (cached).
+
+    ``V = A U + B c`` (per axis), except that a sample whose window starts before now, at
+    ``t_past``, takes the COM position there from the past: ``- x(t_past) / window`` more.
+    """
+
+    window: float
+    A: np.ndarray  # (N, N)
+    B: np.ndarray  # (N, 3)
+    past: np.ndarray  # (K,) int, samples whose window starts before now
+    t_past: np.ndarray  # (K,) [s] <= 0, where those windows start
+
+
+@lru_cache(maxsize=512)
+def _window_terms(intervals: tuple[float, ...], zeta: float, window: float) -> _WindowTerms:
+    """The window terms of ``intervals`` [s] and ``window`` [s] (cached; :func:`mean_velocity_map`)."""
+    pr = prediction(intervals, zeta)
+    i, u, past, past_rows, t_past = _window_starts(intervals, window)
+    # the COM position X(t_i) = rows[i] U + S[i] c at t = 0 and at the samples
+    rows = np.vstack((np.zeros(len(intervals)), pr.Ppu))
+    S = np.vstack(((1.0, 0.0, 0.0), pr.Pps))
+    terms = _WindowTerms(
+        window=window,
+        A=(pr.Ppu - _interpolated(rows, i, u, past)) / window,
+        B=(S[1:] - _interpolated(S, i, u, past)) / window,
+        past=past_rows,
+        t_past=t_past,
+    )
+    terms.A.flags.writeable = False
+    terms.B.flags.writeable = False
+    return terms
+
+
+@lru_cache(maxsize=512)
+def _reference_window_map(intervals: tuple[float, ...], window: float) -> np.ndarray:
+    """(N, N): the previewed reference velocity to its own window mean, the past left out (cached)."""
+    i, u, past, _, _ = _window_starts(intervals, window)
+    # the reference's displacement from now at t = 0 and at the samples: L (N + 1, N) on v_ref
+    L = np.tril(np.ones((len(intervals) + 1, len(intervals))), -1) * np.asarray(intervals)
+    R = (L[1:] - _interpolated(L, i, u, past)) / window
+    R.flags.writeable = False
+    return R
+
+
+@dataclass(frozen=True, eq=False)
+class _GridTerms:
+    """Everything of the QP fixed by the grid, ``zeta``, the period, the weights, the window.
+
+    Both axes at once: with ``C`` (3, 2) the initial states, ``Zc @ C`` are the constant
+    terms of the ZMP at the samples and of the capture point at the last one (its last row),
+    ``Vs @ C`` the velocity's (less the past term with a window). The gradient's offset part
+    per axis is ``QV (V0 - v_ref) + QZ (Z0 - r) + qj xdd_0`` (unscaled).
+    """
+
+    n: int
     w: np.ndarray  # (N,) sample weights d / T_s
+    T: np.ndarray
+    t: np.ndarray
+    Zu: np.ndarray  # (N, N) ZMP on E
+    Zc: np.ndarray  # (N + 1, 3) ZMP and last capture point on the initial state
+    Vs: np.ndarray  # (N, 3) tracked velocity on the initial state
+    Cu: np.ndarray  # (N,) capture point at the last sample, on E
+    H_EE: np.ndarray  # (N, N) unscaled
+    QV: np.ndarray  # (N, N) alpha Vu' W
+    QZ: np.ndarray  # (N, N) beta Zu' W
+    qj: np.ndarray  # (N,) gamma T' W t
+    beta: float
+    window: _WindowTerms | None
 
 
-@lru_cache(maxsize=256)
-def _offset_prediction(
-    intervals: tuple[float, ...], zeta: float, sampling_period: float
-) -> _OffsetPrediction:
-    """The grid-only products of the offset formulation for ``intervals`` [s] (cached)."""
+@lru_cache(maxsize=512)
+def _grid_terms(
+    intervals: tuple[float, ...],
+    zeta: float,
+    sampling_period: float,
+    weights: tuple[float, float, float],
+    window: float | None,
+) -> _GridTerms:
+    """The grid terms (cached); ``window`` [s] for the mean velocity, None for the instantaneous one."""
+    alpha, beta, gamma = weights
     pr = prediction(intervals, zeta)
     T, t = offset_map(intervals, zeta)
     w = np.asarray(intervals) / sampling_period
+    e3 = np.array([0.0, 0.0, 1.0])
+    # in the offsets E: U = T E + t xdd_0, so M U + M_s c becomes (M T) E + (M_s + (M t) e3') c
+    Zu = pr.Pzu @ T
+    Zs = pr.Pzs + np.outer(pr.Pzu @ t, e3)
+    wt = None if window is None else _window_terms(intervals, zeta, window)
+    if wt is None:
+        Vu = pr.Pvu @ T
+        Vs = pr.Pvs + np.outer(pr.Pvu @ t, e3)
+    else:
+        Vu = wt.A @ T
+        Vs = wt.B + np.outer(wt.A @ t, e3)
     cu = pr.Ppu[-1] + pr.Pvu[-1] / zeta
-    return _OffsetPrediction(
-        T=T, t=t, Zu=pr.Pzu @ T, zt=pr.Pzu @ t, Vu=pr.Pvu @ T, vt=pr.Pvu @ t,
-        Cu=cu @ T, ct=float(cu @ t), Cs=pr.Pps[-1] + pr.Pvs[-1] / zeta, H_jerk=T.T @ (w[:, None] * T), w=w,
+    Cs = pr.Pps[-1] + pr.Pvs[-1] / zeta + float(cu @ t) * e3
+    H_jerk = T.T @ (w[:, None] * T)
+    terms = _GridTerms(
+        n=len(intervals), w=w, T=T, t=t, Zu=Zu, Zc=np.vstack((Zs, Cs)), Vs=Vs, Cu=cu @ T,
+        H_EE=alpha * Vu.T @ (w[:, None] * Vu) + beta * Zu.T @ (w[:, None] * Zu) + gamma * H_jerk,
+        QV=alpha * Vu.T * w, QZ=beta * Zu.T * w, qj=gamma * T.T @ (w * t), beta=beta, window=wt,
     )  # fmt: skip
+    for name in ("w", "Zu", "Zc", "Vs", "Cu", "H_EE", "QV", "QZ", "qj"):
+        getattr(terms, name).flags.writeable = False
+    return terms
 
 
 OBJECTIVE_SCALE = 1.0
 """Largest diagonal entry of the solver's Hessian after the objective is scaled (module doc)."""
+
+
+# ---------------------------------------------------------------------------------------
+# What depends on the support pattern too (cached)
+
+
+@dataclass(frozen=True, eq=False)
+class _PatternTerms:
+    """The QP's parts fixed by the grid terms and the support pattern (module docstring).
+
+    ZMP rows: ``R`` rows, row ``i`` of sample ``rows_sample[i]`` (N: the terminal capture
+    point), its normal and bound taken from row ``rows_source[i]`` of the per-solve table
+    ``[sole rows of each foot (4 each); transfer rows (4 per transfer sample); hull rows]``,
+    its variables' row ``K[i]``.
+    """
+
+    m: int
+    P: np.ndarray  # (2 (N + m), 2 (N + m)) scaled
+    Q: np.ndarray  # (N + m, 2 N + 1) scaled gradient map on [V0 - v_ref; Z0 - r; xdd_0]
+    r_foot: np.ndarray  # (N, F) the ZMP reference from the soles' reference points
+    centred: np.ndarray  # (K,) the samples whose reference is overridden
+    rows_sample: np.ndarray  # (R,) int
+    rows_source: np.ndarray  # (R,) int
+    K: np.ndarray  # (R, N + m)
+    transfers: tuple[int, ...]  # the transfer samples in order
+
+
+@lru_cache(maxsize=2048)
+def _pattern_terms(grid: _GridTerms, pattern: _Pattern, terminal: bool) -> _PatternTerms:
+    """The pattern terms of ``pattern`` on ``grid`` (cached); ``terminal``: the capture-point rows."""
+    plan = pattern.plan
+    n = grid.n
+    m = len(plan.variables)
+    nf = len(plan.feet)
+    foot, previous, share, hull = (np.array(a) for a in (plan.foot, plan.previous, plan.share, plan.hull))
+    columns = np.array(plan.columns, dtype=int)
+    centred = np.array([c is not None for c in plan.centre])
+    transfer = previous >= 0
+    in_hull = hull >= 0
+    # shares of each sole in a sample: the foot's, and the sole a transfer leaves
+    samples = np.arange(n)
+    shares = np.zeros((n, nf))
+    shares[samples, foot] += np.where(transfer, share, 1.0)
+    np.add.at(shares, (samples[transfer], previous[transfer]), 1.0 - share[transfer])
+    to_column = np.zeros((nf, m))
+    variable = columns >= 0
+    to_column[variable.nonzero()[0], columns[variable]] = 1.0
+    S_all = shares @ to_column  # (N, m): each footstep variable's share in each sample
+    S = np.where(centred[:, None], 0.0, S_all)  # the reference's
+    S_con = np.where(in_hull[:, None], 0.0, S_all)  # the constraints'
+    # Hessian: the same blocks for x and y
+    w = grid.w
+    H_EF = -grid.QZ @ S
+    H_FF = grid.beta * S.T @ (w[:, None] * S)
+    half = n + m
+    P = np.zeros((2 * half, 2 * half))
+    for o in (0, half):
+        P[o : o + n, o : o + n] = grid.H_EE
+        P[o : o + n, o + n : o + half] = H_EF
+        P[o + n : o + half, o : o + n] = H_EF.T
+        P[o + n : o + half, o + n : o + half] = H_FF
+    scale = OBJECTIVE_SCALE / max(float(np.max(np.diag(P))), 1e-300)
+    P *= scale
+    Q = np.zeros((half, 2 * n + 1))
+    Q[:n, :n] = grid.QV
+    Q[:n, n : 2 * n] = grid.QZ
+    Q[n:, n : 2 * n] = -grid.beta * (w[:, None] * S).T
+    Q[:n, 2 * n] = grid.qj
+    Q *= scale
+    # ZMP rows: per sample, 4 sole rows (single or transfer) or the hull's rows
+    hull_counts = np.array([len(h) for h in plan.hulls] + [0], dtype=int)  # (the 0 for index -1)
+    counts = np.where(in_hull, hull_counts[hull], 4)
+    transfers = np.nonzero(transfer & ~in_hull)[0]
+    hull_first = 4 * (nf + len(transfers)) + np.cumsum(hull_counts) - hull_counts  # in the table
+    transfer_rank = np.cumsum(transfer & ~in_hull) - 1
+    first = np.where(in_hull, hull_first[hull], np.where(transfer, 4 * (nf + transfer_rank), 4 * foot))
+    rows_sample = np.repeat(samples, counts)
+    starts = np.cumsum(counts) - counts
+    rows_source = first[rows_sample] + np.arange(len(rows_sample)) - starts[rows_sample]
+    K_samples = np.vstack((np.hstack((grid.Zu, -S_con)), np.append(grid.Cu, -S_con[-1])))
+    if terminal:
+        last = rows_sample == n - 1
+        rows_source = np.concatenate((rows_source, rows_source[last]))
+        rows_sample = np.concatenate((rows_sample, np.full(int(last.sum()), n)))
+    terms = _PatternTerms(
+        m=m, P=P, Q=Q, r_foot=np.where(centred[:, None], 0.0, shares), centred=np.nonzero(centred)[0],
+        rows_sample=rows_sample, rows_source=rows_source, K=K_samples[rows_sample],
+        transfers=tuple(transfers.tolist()),
+    )  # fmt: skip
+    for array in (P, Q, terms.r_foot, terms.centred, rows_sample, rows_source, terms.K):
+        array.flags.writeable = False
+    return terms
+
+
+@lru_cache(maxsize=256)
+def _halfplane_table(polygon: Polygon, margin: float) -> np.ndarray:
+    """Rows ``(n_x, n_y, b - margin)`` of a CCW convex polygon, (K, 3) (cached)."""
+    table = np.array(halfplanes(polygon))
+    table[:, 2] -= margin
+    table.flags.writeable = False
+    return table
+
+
+@lru_cache(maxsize=64)
+def _halfplane_rows(polygon: Polygon) -> tuple[tuple[float, float, float], ...]:
+    """Rows ``(n_x, n_y, b)`` of a CCW convex polygon, as floats (cached)."""
+    return tuple((float(a), float(b), float(c)) for a, b, c in halfplanes(polygon))
+
+
+# ---------------------------------------------------------------------------------------
+# One solve
 
 
 def build_qp(
@@ -200,7 +573,7 @@ def build_qp(
     zeta: float,
     c_x: tuple[float, float, float],
     c_y: tuple[float, float, float],
-    supports: tuple[SampleSupport, ...],
+    supports: SupportPlan | Sequence[SampleSupport],
     steps: tuple[StepPreview, ...],
     support_pose: Pose2 | None,
     v_ref: np.ndarray,
@@ -210,234 +583,175 @@ def build_qp(
     margin: float,
     weights: tuple[float, float, float],
     sole_margin: float | None = None,
-    velocity_map: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    velocity_window: float | None = None,
+    past_com: Callable[[np.ndarray], np.ndarray] | None = None,
     terminal_capture: bool = False,
     zmp_offset: tuple[float, float] = (0.0, 0.0),
 ) -> HerdtQp:
-    """Assemble the QP of one solve (see the module docstring for the formulation).
+    """Assemble the QP of one solve (see the module docstring for the formulation and the build).
 
     Args:
         intervals: the N sample intervals [s].
         sampling_period: T [s], the unit of the per-sample weights.
         zeta: LIPM natural frequency [1/s].
         c_x: initial (x, xd, xdd) along x; ``c_y`` along y.
-        supports: what holds the ZMP at each sample.
+        supports: what holds the ZMP at each sample (a plan, or one support per sample).
         steps: the previewed footsteps, in order.
         support_pose: the stance foot the first footstep is relative to (None: no step).
-        v_ref: (N, 2) velocity reference at the samples [m/s].
+        v_ref: (N, 2) velocity reference at the samples [m/s] (with a window, the
+            reference's own window mean: :func:`window_reference`).
         sole: sole rectangle in the foot frame; ``sole_centre`` its centre there.
         region: footstep polygon (left foot in the right foot's frame).
         margin: ZMP margin [m].
-        sole_margin: ZMP margin in a single supporting sole (a sample without a hull) [m];
-            None: ``margin``.
+        sole_margin: ZMP margin in a single supporting sole (a sample without a hull or a
+            transfer) [m]; None: ``margin``.
         weights: (alpha, beta, gamma).
-        velocity_map: ``(A, b_x, b_y)`` with the tracked velocity ``V = A U + b`` per axis
-            (see :func:`mean_velocity_map`); None tracks the instantaneous velocity.
+        velocity_window: track the COM's mean velocity over this window [s] before each
+            sample (:func:`mean_velocity_map`); None tracks the instantaneous velocity.
+        past_com: with a window reaching before now, ``past_com(t) -> (K, 2)``, the COM
+            positions at the times ``t <= 0`` s from now (an array).
         terminal_capture: also keep the capture point ``x + xd / zeta`` at the last sample
             inside that sample's support (sole or hull), shrunk by ``margin``.
         zmp_offset: the CoP minus the model's ZMP [m] (the legs' angular momentum, held over
             the horizon): the constraints and the centring term apply to the CoP.
     """
-    alpha, beta, gamma = weights
-    n = len(intervals)
-    pr = prediction(intervals, zeta)
-    op = _offset_prediction(intervals, zeta, sampling_period)
-    T, t, w = op.T, op.t, op.w
-    used = sorted(
-        {f.index for s in supports for f in (s.foot, s.previous) if f is not None and f.pose is None}
-    )
-    variables = tuple(used)
+    plan = supports if isinstance(supports, SupportPlan) else SupportPlan.from_samples(supports)
+    grid = _grid_terms(intervals, zeta, sampling_period, weights, velocity_window)
+    pt = _pattern_terms(grid, plan.pattern, terminal_capture)
+    n = grid.n
+    variables = plan.variables
+    C = np.array((c_x, c_y)).T  # (3, 2): the initial states, one column per axis
+
+    # the residuals the gradient maps: [V0 - v_ref; Z0 - r; xdd_0], (2 N + 1, 2)
+    residuals = np.empty((2 * n + 1, 2))
+    np.matmul(grid.Vs, C, out=residuals[:n])
+    if grid.window is not None and len(grid.window.past):
+        wt = grid.window
+        residuals[wt.past] -= past_com(wt.t_past) / wt.window
+    residuals[:n] -= v_ref
+    points = grid.Zc @ C  # the ZMP at the samples and the capture point at the last one
+    points[:n] += zmp_offset  # the CoP
+    # the soles: reference points (rotated sole centre, plus the pose when known), table rows
+    scx, scy = sole_centre
+    sole_b = (sole.x_max, -sole.x_min, sole.y_max, -sole.y_min)
+    single_margin = margin if sole_margin is None else sole_margin
+    ref_points = []
+    table = []
+    for f in plan.feet:
+        c, s = math.cos(f.yaw), math.sin(f.yaw)
+        px, py = (f.pose.x, f.pose.y) if f.pose is not None else (0.0, 0.0)
+        ref_points.append((c * scx - s * scy + px, s * scx + c * scy + py))
+        for nx, ny, b in ((c, s, sole_b[0]), (-c, -s, sole_b[1]), (-s, c, sole_b[2]), (s, -c, sole_b[3])):
+            table.append((nx, ny, b - single_margin + (nx * px + ny * py)))
+    for j in pt.transfers:
+        table += _transfer_rows(plan, j, sole_b, margin)
+    r = residuals[n : 2 * n]
+    np.matmul(pt.r_foot, ref_points, out=r)
+    if len(pt.centred):
+        r[pt.centred] += [plan.centre[j] for j in pt.centred.tolist()]
+    np.subtract(points[:n], r, out=r)
+    residuals[2 * n] = C[2]
+    q = (pt.Q @ residuals).T.ravel()
+    rows = np.array(table)
+    if plan.hulls:
+        rows = np.concatenate((rows, *(_halfplane_table(h, margin) for h in plan.hulls)))
+    rows = rows[pt.rows_source]
+    normals = rows[:, :2]
+    # ZMP constraints [n_x K_j, n_y K_j] y <= b - n' p_j, then the footstep-region rows
+    region_entries, region_h = _region_rows(steps, variables, support_pose, region, n)
+    count = len(rows)
+    G = np.zeros((count + len(region_h), 2 * (n + pt.m)))
+    np.multiply(normals[:, :, None], pt.K[:, None, :], out=G[:count].reshape(count, 2, -1))
+    h = np.empty(count + len(region_h))
+    np.subtract(rows[:, 2], (normals * points[pt.rows_sample]).sum(axis=1), out=h[:count])
+    if region_h:
+        row, column, value = region_entries
+        G[count:][row, column] = value
+        h[count:] = region_h
+    return HerdtQp(
+        P=pt.P.copy(), q=q, G=G, h=h, intervals=intervals, c_x=c_x, c_y=c_y, plan=plan, steps=steps,
+        variables=variables, support_pose=support_pose, v_ref=v_ref, zeta=zeta, P_key=pt,
+    )  # fmt: skip
+
+
+def _transfer_rows(
+    plan: SupportPlan, j: int, sole_b: tuple[float, float, float, float], margin: float
+) -> list[tuple[float, float, float]]:
+    """The four table rows ``(n_x, n_y, b)`` of transfer sample ``j`` (the SampleSupport docstring).
+
+    ``z = (1 - s) p_prev + s p_foot + M u`` with ``M = (1 - s) R_prev + s R_foot`` and ``u``
+    in the sole: the sole's local normals ``N`` give ``N M^-1 (z - (1 - s) p_prev - s p_foot) <= b``
+    (``M`` is a scaled rotation, ``M^-1 = M' / det M``); a known sole's position moves into ``b``.
+    """
+    prev, foot = plan.feet[plan.previous[j]], plan.feet[plan.foot[j]]
+    s1 = plan.share[j]
+    s2 = 1.0 - s1
+    mc = s2 * math.cos(prev.yaw) + s1 * math.cos(foot.yaw)
+    ms = s2 * math.sin(prev.yaw) + s1 * math.sin(foot.yaw)
+    det = mc * mc + ms * ms
+    a, b = mc / det, ms / det
+    normals = ((a, b), (-a, -b), (-b, a), (b, -a))
+    out = []
+    for (nx, ny), bound in zip(normals, sole_b, strict=True):
+        bound -= margin
+        for sole_ref, share in ((prev, s2), (foot, s1)):
+            if sole_ref.pose is not None:
+                bound += share * (nx * sole_ref.pose.x + ny * sole_ref.pose.y)
+        out.append((nx, ny, bound))
+    return out
+
+
+def _region_rows(
+    steps: tuple[StepPreview, ...],
+    variables: tuple[int, ...],
+    support_pose: Pose2 | None,
+    region: tuple[tuple[float, float], ...],
+    n: int,
+) -> tuple[tuple[list[int], list[int], list[float]], list[float]]:
+    """Footstep ``i`` inside the region relative to the foot before it (module docstring).
+
+    Returns:
+        ``((row, column, value), h)``: the rows' nonzero entries (rows counted from the
+        first region row) and right-hand sides, as lists.
+    """
     m = len(variables)
     col = {index: i for i, index in enumerate(variables)}
-    nv = 2 * n + 2 * m
-    ox, oy = 0, n + m  # column offsets of E_x and E_y; F_x at n, F_y at 2n + m
-    cx, cy = np.asarray(c_x), np.asarray(c_y)
-
-    # in the offsets E: U = T E + t xdd_0, so every map M U + M_s c becomes (M T) E + (M_s c + M t xdd_0)
-    Zu = op.Zu
-    zs_x = pr.Pzs @ cx + op.zt * cx[2] + zmp_offset[0]
-    zs_y = pr.Pzs @ cy + op.zt * cy[2] + zmp_offset[1]
-    if velocity_map is None:
-        Vu, At = op.Vu, op.vt
-        bvx, bvy = pr.Pvs @ cx, pr.Pvs @ cy
-    else:
-        Av, bvx, bvy = velocity_map
-        Vu, At = Av @ T, Av @ t
-    bvx, bvy = bvx + At * cx[2], bvy + At * cy[2]
-    jx, jy = t * cx[2], t * cy[2]  # jerk offsets
-
-    # ZMP reference: known part r and selection E of the footstep variables
-    yaws = np.array([s.foot.yaw for s in supports])
-    cos, sin = np.cos(yaws), np.sin(yaws)
-    r = np.zeros((n, 2))
-    E = np.zeros((n, m))
-    for j, s in enumerate(supports):
-        if s.centre is not None:
-            r[j] = s.centre
-            continue
-        shares = ((s.foot, 1.0),) if s.previous is None else ((s.previous, 1.0 - s.share), (s.foot, s.share))
-        for foot, share in shares:
-            c, sn = math.cos(foot.yaw), math.sin(foot.yaw)
-            r[j, 0] += share * (c * sole_centre[0] - sn * sole_centre[1])
-            r[j, 1] += share * (sn * sole_centre[0] + c * sole_centre[1])
-            if foot.pose is not None:
-                r[j, 0] += share * foot.pose.x
-                r[j, 1] += share * foot.pose.y
-            else:
-                E[j, col[foot.index]] += share
-
-    # cost: identical Hessian blocks for x and y
-    Wv = w[:, None]
-    WZu = Wv * Zu
-    H_uu = alpha * Vu.T @ (Wv * Vu) + beta * Zu.T @ WZu + gamma * op.H_jerk
-    H_uf = -beta * WZu.T @ E
-    H_ff = beta * E.T @ (Wv * E)
-    P = np.zeros((nv, nv))
-    for o in (ox, oy):  # identical blocks for x and y
-        P[o : o + n, o : o + n] = H_uu
-        P[o : o + n, o + n : o + n + m] = H_uf
-        P[o + n : o + n + m, o : o + n] = H_uf.T
-        P[o + n : o + n + m, o + n : o + n + m] = H_ff
-    q = np.zeros(nv)
-    for axis, off, bv, zs, jo in ((0, ox, bvx, zs_x, jx), (1, oy, bvy, zs_y, jy)):
-        wdv = w * (bv - v_ref[:, axis])
-        wdz = w * (zs - r[:, axis])
-        q[off : off + n] = alpha * Vu.T @ wdv + beta * Zu.T @ wdz + gamma * T.T @ (w * jo)
-        q[off + n : off + n + m] = -beta * E.T @ wdz
-    scale = OBJECTIVE_SCALE / max(float(np.max(np.diag(P))), 1e-300)
-    P *= scale
-    q *= scale
-
-    # ZMP constraints, stacked: normals (R, 2), bounds (R,), sample (R,), footstep column (R,)
-    normals_list: list[np.ndarray] = []
-    bounds_list: list[np.ndarray] = []
-    sample: list[int] = []
-    foot_col: list[int] = []
-    foot_share: list[float] = []
-    # a transfer's second footstep variable (the sole it leaves): column and share per row
-    foot_col2: list[int] = []
-    foot_share2: list[float] = []
-    hulls: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-    sole_bounds = _sole_rows(0.0, sole, margin if sole_margin is None else sole_margin)[1]
-    local_normals, transfer_bounds = _sole_rows(0.0, sole, margin)
-    for j, s in enumerate(supports):
-        fc2, w1, w2 = -1, 1.0, 0.0
-        if s.hull is not None:
-            key = id(s.hull)
-            if key not in hulls:
-                hp = np.array(halfplanes(s.hull))
-                hulls[key] = (hp[:, :2], hp[:, 2] - margin)
-            normals, bounds = hulls[key]
-            fc = -1
-        elif s.previous is not None:
-            # z = (1 - s) p_prev + s p_foot + M u, M = (1 - s) R_prev + s R_foot, u in the sole:
-            # local normals N give N M^-1 (z - (1 - s) p_prev - s p_foot) <= b
-            prev, w2, w1 = s.previous, 1.0 - s.share, s.share
-            rotation = np.zeros((2, 2))
-            for foot, share in ((prev, w2), (s.foot, w1)):
-                c, sn = math.cos(foot.yaw), math.sin(foot.yaw)
-                rotation += share * np.array([[c, -sn], [sn, c]])
-            normals = local_normals @ np.linalg.inv(rotation)
-            bounds = transfer_bounds.copy()
-            fc = -1
-            for foot, share in ((prev, w2), (s.foot, w1)):
-                if foot.pose is not None:
-                    bounds = bounds + share * (normals @ np.array([foot.pose.x, foot.pose.y]))
-                elif foot is prev:
-                    fc2 = col[foot.index]
-                else:
-                    fc = col[foot.index]
-        else:
-            normals = np.array([[cos[j], sin[j]], [-cos[j], -sin[j]], [-sin[j], cos[j]], [sin[j], -cos[j]]])
-            bounds = sole_bounds
-            if s.foot.pose is not None:
-                bounds = bounds + normals @ np.array([s.foot.pose.x, s.foot.pose.y])
-                fc = -1
-            else:
-                fc = col[s.foot.index]
-        normals_list.append(normals)
-        bounds_list.append(bounds)
-        sample += [j] * len(bounds)
-        foot_col += [fc] * len(bounds)
-        foot_share += [w1] * len(bounds)
-        foot_col2 += [fc2] * len(bounds)
-        foot_share2 += [w2] * len(bounds)
-    # the terminal capture point: rows of the last sample's support on an extra "sample" n
-    point_u, point_x, point_y = Zu, zs_x, zs_y
-    if terminal_capture:
-        point_u = np.vstack((Zu, op.Cu))
-        point_x = np.append(zs_x, op.Cs @ cx + op.ct * cx[2])
-        point_y = np.append(zs_y, op.Cs @ cy + op.ct * cy[2])
-        count = len(bounds_list[-1])
-        normals_list.append(normals_list[-1])
-        bounds_list.append(bounds_list[-1])
-        sample += [n] * count
-        foot_col += foot_col[-count:]
-        foot_share += foot_share[-count:]
-        foot_col2 += foot_col2[-count:]
-        foot_share2 += foot_share2[-count:]
-    nrm = np.vstack(normals_list)
-    js = np.array(sample)
-    G_zmp = np.zeros((len(js), nv))
-    G_zmp[:, ox : ox + n] = nrm[:, :1] * point_u[js]
-    G_zmp[:, oy : oy + n] = nrm[:, 1:] * point_u[js]
-    for cols, shares in ((foot_col, foot_share), (foot_col2, foot_share2)):
-        fcs, ws = np.array(cols), np.array(shares)
-        rows_f = np.nonzero(fcs >= 0)[0]
-        G_zmp[rows_f, n + fcs[rows_f]] -= ws[rows_f] * nrm[rows_f, 0]
-        G_zmp[rows_f, 2 * n + m + fcs[rows_f]] -= ws[rows_f] * nrm[rows_f, 1]
-    rows = [G_zmp]
-    rhs = [np.concatenate(bounds_list) - nrm[:, 0] * point_x[js] - nrm[:, 1] * point_y[js]]
-
-    # footstep constraints, each relative to the previous foot
-    hp = np.array(halfplanes(tuple(tuple(v) for v in region)))
+    hp = _halfplane_rows(tuple(tuple(v) for v in region))
+    rows: list[int] = []
+    cols: list[int] = []
+    values: list[float] = []
+    h: list[float] = []
     prev_pose, prev_yaw, prev_index = support_pose, None if support_pose is None else support_pose.yaw, 0
     for step in steps:
         if step.index not in col and step.known is None:
             break
         if step.known is None:
             side = step.foot.side
-            c, s_ = math.cos(prev_yaw), math.sin(prev_yaw)
-            cdx = hp[:, 0] * c - hp[:, 1] * side * s_
-            cdy = hp[:, 0] * s_ + hp[:, 1] * side * c
-            block_rows = np.zeros((len(hp), nv))
-            i = col[step.index]
-            block_rows[:, n + i] = cdx
-            block_rows[:, 2 * n + m + i] = cdy
-            bound = hp[:, 2].copy()
-            if prev_pose is not None:
-                bound += cdx * prev_pose.x + cdy * prev_pose.y
-            else:
-                ip = col[prev_index]
-                block_rows[:, n + ip] = -cdx
-                block_rows[:, 2 * n + m + ip] = -cdy
-            rows.append(block_rows)
-            rhs.append(bound)
+            c, s = math.cos(prev_yaw), math.sin(prev_yaw)
+            ix, iy = n + col[step.index], 2 * n + m + col[step.index]
+            chained = prev_pose is None  # the previous foot is a variable too
+            if chained:
+                px, py = n + col[prev_index], 2 * n + m + col[prev_index]
+            for a, b, bound in hp:
+                cdx = a * c - b * side * s
+                cdy = a * s + b * side * c
+                row = len(h)
+                if chained:
+                    rows += (row, row, row, row)
+                    cols += (ix, iy, px, py)
+                    values += (cdx, cdy, -cdx, -cdy)
+                    h.append(bound)
+                else:
+                    rows += (row, row)
+                    cols += (ix, iy)
+                    values += (cdx, cdy)
+                    h.append(bound + (cdx * prev_pose.x + cdy * prev_pose.y))
         prev_pose, prev_yaw, prev_index = step.known, step.yaw, step.index
-    G = np.vstack(rows)
-    h = np.concatenate(rhs)
-    return HerdtQp(
-        P=P, q=q, G=G, h=h, intervals=intervals, c_x=c_x, c_y=c_y, supports=supports, steps=steps,
-        variables=variables, support_pose=support_pose, v_ref=v_ref, zeta=zeta,
-    )  # fmt: skip
+    return (rows, cols, values), h
 
 
-@lru_cache(maxsize=256)
-def _window_backs(
-    intervals: tuple[float, ...], window: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Where the window before each sample starts: ``(times, t_back, past, i, u)`` (cached).
-
-    ``times`` are 0 and the sample times; ``t_back = t_j - window``; ``past`` marks those
-    at or before now; for the others the start lies between the sample times
-    ``times[i - 1]`` and ``times[i]`` at fraction ``u``.
-    """
-    times = np.concatenate(([0.0], np.cumsum(intervals)))
-    t_back = times[1:] - window
-    past = t_back <= 1e-9
-    i = np.clip(np.searchsorted(times, t_back - 1e-9), 1, len(times) - 1)
-    u = np.clip((t_back - times[i - 1]) / (times[i] - times[i - 1]), 0.0, 1.0)
-    return times, t_back, past, i, u
+# ---------------------------------------------------------------------------------------
+# The mean velocity
 
 
 def mean_velocity_map(
@@ -446,9 +760,12 @@ def mean_velocity_map(
     c_x: tuple[float, float, float],
     c_y: tuple[float, float, float],
     window: float,
-    past: Any,
+    past: Callable[[np.ndarray], np.ndarray],
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The COM's mean velocity over the ``window`` [s] before each sample, ``V = A U + b``.
+
+    The COM position is the prediction at the sample times, linear in between, and the past
+    one (``past``) before now; the grid part ``A`` is cached (read-only).
 
     Args:
         intervals: the N sample intervals [s].
@@ -461,24 +778,16 @@ def mean_velocity_map(
     Returns:
         ``(A, b_x, b_y)``: the mean velocity at sample j is ``A[j] U + b[j]`` per axis.
     """
-    pr = prediction(intervals, zeta)
-    n = len(intervals)
-    # position rows at t = 0 and at the samples: X(t_i) = rows[i] U + (s[i, 0], s[i, 1])
-    rows = np.vstack((np.zeros(n), pr.Ppu))
-    s = np.column_stack((np.concatenate(([c_x[0]], pr.Pps @ np.asarray(c_x))),
-                         np.concatenate(([c_y[0]], pr.Pps @ np.asarray(c_y)))))  # fmt: skip
-    _, t_back, is_past, i, u = _window_backs(intervals, window)
-    back_row = (1.0 - u)[:, None] * rows[i - 1] + u[:, None] * rows[i]
-    back_s = (1.0 - u)[:, None] * s[i - 1] + u[:, None] * s[i]  # between samples: linear interpolation
-    back_row[is_past] = 0.0
-    if np.any(is_past):
-        back_s[is_past] = past(t_back[is_past])
-    A = (pr.Ppu - back_row) / window
-    b = (s[1:] - back_s) / window
-    return A, b[:, 0], b[:, 1]
+    wt = _window_terms(intervals, zeta, window)
+    b = wt.B @ np.array((c_x, c_y)).T
+    if len(wt.past):
+        b[wt.past] -= past(wt.t_past) / window
+    return wt.A, b[:, 0], b[:, 1]
 
 
-def window_reference(intervals: tuple[float, ...], v_ref: np.ndarray, window: float, past: Any) -> np.ndarray:
+def window_reference(
+    intervals: tuple[float, ...], v_ref: np.ndarray, window: float, past: Callable[[np.ndarray], np.ndarray]
+) -> np.ndarray:
     """The reference's own mean velocity over the ``window`` [s] before each sample, (N, 2).
 
     What the ``mean`` term compares the COM's window mean with: the previewed reference
@@ -493,11 +802,8 @@ def window_reference(intervals: tuple[float, ...], v_ref: np.ndarray, window: fl
         past: callable ``past(t) -> (K, 2)``, the reference displacement from each ``t <= 0``
             s to now [m] (an array).
     """
-    ahead = np.vstack(
-        (np.zeros(2), np.cumsum(v_ref * np.asarray(intervals)[:, None], axis=0))
-    )  # R(t_i) - R(0)
-    _, t_back, is_past, i, u = _window_backs(intervals, window)
-    back = (1.0 - u)[:, None] * ahead[i - 1] + u[:, None] * ahead[i]  # R linear within an interval
-    if np.any(is_past):
-        back[is_past] = -past(t_back[is_past])
-    return (ahead[1:] - back) / window
+    out = _reference_window_map(intervals, window) @ v_ref
+    _, _, _, past_rows, t_past = _window_starts(intervals, window)
+    if len(past_rows):
+        out[past_rows] += past(t_past) / window
+    return out

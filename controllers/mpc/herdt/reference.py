@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -38,26 +39,41 @@ class Reference:
     times: np.ndarray  # (N + 1,) [s] from t0
 
 
+@lru_cache(maxsize=512)
+def _preview_grid(
+    intervals: tuple[float, ...], position_gain: float, yaw_gain: float
+) -> tuple[tuple[float, ...], tuple[float, ...], np.ndarray]:
+    """Per interval the decays ``1 - exp(-k d)`` of the position and yaw laws; the sample times (cached)."""
+    decays = tuple(1.0 - math.exp(-position_gain * d) for d in intervals)
+    turns = tuple(1.0 - math.exp(-yaw_gain * d) for d in intervals)
+    times = [0.0]
+    for d in intervals:
+        times.append(times[-1] + d)
+    array = np.array(times)
+    array.flags.writeable = False
+    return decays, turns, array
+
+
 def preview_reference(body: Pose2, goal: Pose2, intervals: tuple[float, ...], p: HerdtMpcParams) -> Reference:
-    """The saturated goal law previewed over the sample intervals (module docstring)."""
-    n = len(intervals)
-    v = np.zeros((n, 2))
-    yaws = np.zeros(n + 1)
-    times = np.zeros(n + 1)
+    """The saturated goal law previewed over the sample intervals (module docstring).
+
+    A recursion over the intervals (each one's velocity depends on where the previous ones
+    led and on the previewed yaw, through the saturation), in plain floats; what depends on
+    the grid only is cached.
+    """
+    decays, turns, times = _preview_grid(intervals, p.position_gain, p.yaw_gain)
+    fwd, back, lat = p.max_forward_speed, p.max_backward_speed, p.max_lateral_speed
     x, y, yaw = body.x, body.y, body.yaw
-    yaws[0] = yaw
+    gx, gy = goal.x, goal.y
     goal_yaw = yaw + wrap_angle(goal.yaw - yaw)
     w_max = p.max_turn_rate
-    t = 0.0
-    for j, d in enumerate(intervals):
-        decay = 1.0 - math.exp(-p.position_gain * d)
-        vx, vy = (goal.x - x) * decay / d, (goal.y - y) * decay / d
-        vx, vy = saturate_body(vx, vy, yaw, p.max_forward_speed, p.max_backward_speed, p.max_lateral_speed)
-        w = (goal_yaw - yaw) * (1.0 - math.exp(-p.yaw_gain * d)) / d
+    v = []
+    yaws = [yaw]
+    for d, decay, turn in zip(intervals, decays, turns, strict=True):
+        vx, vy = saturate_body((gx - x) * decay / d, (gy - y) * decay / d, yaw, fwd, back, lat)
+        w = (goal_yaw - yaw) * turn / d
         w = max(-w_max, min(w_max, w))
         x, y, yaw = x + vx * d, y + vy * d, yaw + w * d
-        t += d
-        v[j] = (vx, vy)
-        yaws[j + 1] = yaw
-        times[j + 1] = t
-    return Reference(v, yaws, times)
+        v.append((vx, vy))
+        yaws.append(yaw)
+    return Reference(np.array(v), np.array(yaws), times)

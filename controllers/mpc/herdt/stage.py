@@ -17,10 +17,9 @@ from controllers.mpc.herdt.params import HerdtMpcParams
 from controllers.mpc.herdt.problem import (
     FootRef,
     HerdtQp,
-    SampleSupport,
     StepPreview,
+    SupportPlan,
     build_qp,
-    mean_velocity_map,
     window_reference,
 )
 from controllers.mpc.herdt.reference import Reference, preview_reference
@@ -52,11 +51,7 @@ class HerdtMpc(LocomotionStage):
             0.5 * (robot.sole.y_min + robot.sole.y_max),
         )
         self.region = p.step_region if p.step_region is not None else robot.step_region
-        self.yaw_range = (
-            p.step_yaw_range
-            if p.step_yaw_range is not None
-            else robot.step_yaw_range
-        )
+        self.yaw_range = p.step_yaw_range if p.step_yaw_range is not None else robot.step_yaw_range
         self.swing_height = robot.swing_height if p.swing_height is None else p.swing_height
         cycles = {}
         for name in (
@@ -79,6 +74,10 @@ class HerdtMpc(LocomotionStage):
         self.backend = make_backend(p.solver, p.qp_eps, p.qp_max_iter)
         self._lipm = LipmStepper(self.zeta, dt)
         self.sub_timings_ns = {"qp": 0, "qp_build": 0}
+        # the grid's intervals, by the cycles to its first sample
+        self._intervals: dict[int, tuple[float, ...]] = {}
+        self._last_times: tuple[np.ndarray, np.ndarray] | None = None  # see _cycles_ago
+        self._layouts: dict[tuple[int, int, int], Any] = {}  # see _support_layout
         self._reset_state()
 
     # -- bookkeeping -------------------------------------------------------------------
@@ -122,14 +121,23 @@ class HerdtMpc(LocomotionStage):
         self._history.fill(obs.p_world_com[:2])
         self._trunk_yaw = obs.T_world_body.yaw
 
+    def _cycles_ago(self, t: np.ndarray) -> np.ndarray:
+        """Cycles from each time ``t <= 0`` s to now (the last read-only ``t`` is remembered)."""
+        last = self._last_times
+        if last is not None and last[0] is t:
+            return last[1]
+        cycles = np.rint(-t / self.dt).astype(int)
+        if not t.flags.writeable:  # the grid's cached times: asked again at the next solves
+            self._last_times = (t, cycles)
+        return cycles
+
     def _past_reference(self, t: np.ndarray) -> np.ndarray:
         """Reference displacements (K, 2) from each ``t <= 0`` s ago to now [m] (zero while standing)."""
-        cycles = np.rint(-t / self.dt).astype(int)
-        return np.asarray(self._ref_path) - self._ref_history.back_many(cycles)
+        return np.subtract(self._ref_path, self._ref_history.back_many(self._cycles_ago(t)))
 
     def _past(self, t: np.ndarray) -> np.ndarray:
         """Measured COM positions (K, 2) at each ``t <= 0`` s from now (the oldest kept before that)."""
-        return self._history.back_many(np.rint(-t / self.dt).astype(int))
+        return self._history.back_many(self._cycles_ago(t))
 
     def stats(self) -> dict[str, Any]:
         st = self._stats
@@ -255,9 +263,7 @@ class HerdtMpc(LocomotionStage):
         lx, ly = body.inverse_apply(goal.x, goal.y)
         p = self.params
         lateral = max(-1.0, min(1.0, p.position_gain * ly / p.max_lateral_speed))
-        turn = max(
-            -1.0, min(1.0, p.yaw_gain * wrap_angle(goal.yaw - body.yaw) / p.max_turn_rate)
-        )
+        turn = max(-1.0, min(1.0, p.yaw_gain * wrap_angle(goal.yaw - body.yaw) / p.max_turn_rate))
         return Foot.RIGHT if lateral + turn < 0.0 else Foot.LEFT
 
     def _start_walking(self, obs: Observation, goal: Pose2, k: int) -> None:
@@ -305,29 +311,42 @@ class HerdtMpc(LocomotionStage):
 
     # -- the QP of one solve -------------------------------------------------------------
 
-    def _grid(self, k: int) -> list[int]:
-        """Absolute cycle indices of the N samples after cycle ``k``."""
+    def _grid(self, k: int) -> tuple[list[int], tuple[float, ...]]:
+        """Absolute cycle indices of the N samples after cycle ``k``, and the intervals [s] (module doc)."""
         rel = k - self._origin
         first = (rel // self.k_T + 1) * self.k_T
-        return [self._origin + first + j * self.k_T for j in range(self.params.horizon)]
+        grid = [self._origin + first + j * self.k_T for j in range(self.params.horizon)]
+        gap = first - rel  # cycles to the first sample: the grid's intervals follow from it
+        intervals = self._intervals.get(gap)
+        if intervals is None:
+            intervals = tuple((b - a) * self.dt for a, b in zip([k, *grid[:-1]], grid, strict=True))
+            self._intervals[gap] = intervals
+        return grid, intervals
 
     def _foot_yaws(self, ref: Reference, grid: list[int], k: int) -> list[StepPreview]:
         """Previewed footsteps landing within the horizon, with their yaws (before the QP)."""
         lo, hi = self.yaw_range
-        steps: list[StepPreview] = []
-        prev_yaw = self._support_pose.yaw
-        foot = self._swing
+        touchdowns = []
         origin = self._origin
-        i = 0
         end = grid[-1]
-        number = self._stats.touchdowns + 1
+        i = 0
         while True:
             _, length = self._step_cycles(i)
             touchdown = origin + length
             if touchdown >= end:
                 break
-            t = (touchdown - k) * self.dt
-            yaw_ref = float(np.interp(t, ref.times, ref.yaw))
+            touchdowns.append(touchdown)
+            origin = touchdown
+            i += 1
+        if not touchdowns:
+            return []
+        times = [(touchdown - k) * self.dt for touchdown in touchdowns]
+        yaw_refs = np.interp(times, ref.times, ref.yaw).tolist()
+        steps: list[StepPreview] = []
+        prev_yaw = self._support_pose.yaw
+        foot = self._swing
+        number = self._stats.touchdowns + 1
+        for i, yaw_ref in enumerate(yaw_refs):
             rel = wrap_angle(yaw_ref - prev_yaw) * foot.side
             rel = min(max(rel, lo), hi)
             yaw = prev_yaw + foot.side * rel
@@ -338,41 +357,94 @@ class HerdtMpc(LocomotionStage):
             steps.append(StepPreview(number + i, foot, yaw, known))
             prev_yaw = yaw
             foot = foot.other
-            origin = touchdown
-            i += 1
         return steps
 
-    def _supports(self, grid: list[int], steps: list[StepPreview], obs: Observation) -> list[SampleSupport]:
-        """What holds the ZMP at each walking sample (module docstring)."""
-        supports = []
+    def _support_plan(self, grid: list[int], steps: list[StepPreview]) -> SupportPlan:
+        """What holds the ZMP at each walking sample (module docstring, :meth:`_support_layout`)."""
+        key = (grid[0] - self._origin, self._ds_cycles, len(steps))
+        layout = self._layouts.get(key)
+        if layout is None:
+            layout = self._layouts[key] = self._support_layout(grid, len(steps))
+        foot, previous, share, hull, centre_u = layout
+        feet = (
+            FootRef(self._support_pose.yaw, pose=self._support_pose),
+            *(FootRef(step.yaw, pose=step.known, index=step.index) for step in steps),
+        )
+        hulls = ()
+        centre: tuple[tuple[float, float] | None, ...] = (None,) * len(grid)
+        if hull[0] == 0:  # the current double support holds the first samples
+            hulls = (support_polygon(self._support_pose, self.placed[self._swing], self.sole),)
+            if self.params.double_support == "transfer":
+                (x0, y0), (x1, y1) = self._transfer_ends()
+                centre = tuple(
+                    None if u is None else (x0 + u * (x1 - x0), y0 + u * (y1 - y0)) for u in centre_u
+                )
+        return SupportPlan(feet, foot, previous, share, hull, hulls, centre)
+
+    def _support_layout(
+        self, grid: list[int], n_steps: int
+    ) -> tuple[
+        tuple[int, ...], tuple[int, ...], tuple[float, ...], tuple[int, ...], tuple[float | None, ...]
+    ]:
+        """Which sole holds each sample, relative to the timeline (cached on its position there).
+
+        Sample ``s`` falls in step ``i`` (0 the current one), ``tau`` cycles after its start:
+        at a touchdown instant (``tau = 0``, ``i >= 1``) the sole landed before; in the
+        current double support the hull of both soles (its reference, with ``transfer``, a
+        share ``u = tau / T_ds`` of the way from the sole lifting off to the support sole);
+        in a previewed one, with ``transfer``, the sole moving from the previous footstep to
+        this one; else the step's support sole.
+
+        Returns:
+            ``(foot, previous, share, hull, u)`` per sample, as in :class:`SupportPlan`
+            (soles numbered 0 for the support foot, ``i`` for previewed footstep ``i``), and
+            ``u`` (None outside the current double support or without ``transfer``).
+        """
         starts = [self._origin]
         ds_list = []
-        for i in range(len(steps) + 1):
+        for i in range(n_steps + 1):
             ds, length = self._step_cycles(i)
             ds_list.append(ds)
             starts.append(starts[-1] + length)
-        support_ref = FootRef(self._support_pose.yaw, pose=self._support_pose)
-        refs = [support_ref]
-        for step in steps:
-            refs.append(FootRef(step.yaw, pose=step.known, index=step.index))
         transfer = self.params.double_support == "transfer"
-        hull_now = None
+        foot, previous, share, hull, centre_u = [], [], [], [], []
         for s in grid:
-            i = bisect.bisect_right(starts, s) - 1
-            i = min(i, len(refs) - 1)
+            i = min(bisect.bisect_right(starts, s) - 1, n_steps)
             tau = s - starts[i]
-            if tau == 0 and i >= 1:
-                supports.append(SampleSupport(refs[i - 1]))
-            elif tau < ds_list[i] and i == 0:
-                if hull_now is None:
-                    hull_now = support_polygon(self._support_pose, self.placed[self._swing], self.sole)
-                centre = self._transfer_centre(tau / ds_list[0]) if transfer else None
-                supports.append(SampleSupport(refs[0], hull=hull_now, centre=centre))
-            elif transfer and tau < ds_list[i]:
-                supports.append(SampleSupport(refs[i], previous=refs[i - 1], share=tau / ds_list[i]))
-            else:
-                supports.append(SampleSupport(refs[i]))
-        return supports
+            ds = ds_list[i]
+            touchdown = tau == 0 and i >= 1
+            now = not touchdown and tau < ds and i == 0
+            moving = transfer and not touchdown and not now and tau < ds
+            foot.append(i - 1 if touchdown else i)
+            previous.append(i - 1 if moving else -1)
+            share.append(tau / ds if moving else 1.0)
+            hull.append(0 if now else -1)
+            centre_u.append(tau / ds if now and transfer else None)
+        return tuple(foot), tuple(previous), tuple(share), tuple(hull), tuple(centre_u)
+
+    def _standing_plan(self, n: int) -> SupportPlan:
+        """Standing: every sample in the hull of both soles, the ZMP drawn to their middle."""
+        left, right = self.placed.left, self.placed.right
+        lc = self.sole_centre_world(left)
+        rc = self.sole_centre_world(right)
+        centre = (0.5 * (lc[0] + rc[0]), 0.5 * (lc[1] + rc[1]))
+        return SupportPlan(
+            feet=(FootRef(left.yaw, pose=left),),
+            foot=(0,) * n,
+            previous=(-1,) * n,
+            share=(1.0,) * n,
+            hull=(0,) * n,
+            hulls=(support_polygon(left, right, self.sole),),
+            centre=(centre,) * n,
+        )
+
+    def _transfer_ends(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        """Where the ZMP reference of the current double support starts and ends (``_transfer_centre``)."""
+        end = self.sole_centre_world(self._support_pose)
+        start = self.sole_centre_world(self.placed[self._swing])
+        if self._from_standing:
+            start = (0.5 * (start[0] + end[0]), 0.5 * (start[1] + end[1]))
+        return start, end
 
     def _transfer_centre(self, share: float) -> tuple[float, float]:
         """ZMP reference in the current double support, ``share`` [-] of the way to the support sole.
@@ -380,49 +452,38 @@ class HerdtMpc(LocomotionStage):
         It leaves the centre of the sole about to lift off, or, in the first double support
         after standing, the middle of both soles, where the standing ZMP was.
         """
-        end = self.sole_centre_world(self._support_pose)
-        start = self.sole_centre_world(self.placed[self._swing])
-        if self._from_standing:
-            start = (0.5 * (start[0] + end[0]), 0.5 * (start[1] + end[1]))
+        start, end = self._transfer_ends()
         return start[0] + share * (end[0] - start[0]), start[1] + share * (end[1] - start[1])
 
     def _build(self, obs: Observation, goal: Pose2, k: int) -> tuple[HerdtQp, list[int]]:
         p = self.params
-        grid = self._grid(k)
-        intervals = tuple((b - a) * self.dt for a, b in zip([k, *grid[:-1]], grid, strict=True))
-        body = self.body_estimate(obs)
+        grid, intervals = self._grid(k)
         c_x, c_y = self._restart_state(obs)
         if self._mode == STAND:
             ref_v = np.zeros((len(grid), 2))
-            left, right = self.placed.left, self.placed.right
-            hull = support_polygon(left, right, self.sole)
-            lc = self.sole_centre_world(left)
-            rc = self.sole_centre_world(right)
-            centre = (0.5 * (lc[0] + rc[0]), 0.5 * (lc[1] + rc[1]))
-            foot = FootRef(left.yaw, pose=left)
-            supports = [SampleSupport(foot, hull=hull, centre=centre)] * len(grid)
+            plan = self._standing_plan(len(grid))
             steps: list[StepPreview] = []
             support_pose = None
         else:
-            ref = preview_reference(body, goal, intervals, p)
+            ref = preview_reference(self.body_estimate(obs), goal, intervals, p)
             ref_v = ref.v
             steps = self._foot_yaws(ref, grid, k)
-            supports = self._supports(grid, steps, obs)
+            plan = self._support_plan(grid, steps)
             support_pose = self._support_pose
-        velocity_map = None
+        window = None
         tracked_v = ref_v
         if self._mode == WALK and p.velocity_tracking == "mean":
             window = p.velocity_window_steps * (self.k_ds + self.k_ss) * self.dt
-            velocity_map = mean_velocity_map(intervals, self.zeta, c_x, c_y, window, self._past)
             tracked_v = window_reference(intervals, ref_v, window, self._past_reference)
         qp = build_qp(
-            velocity_map=velocity_map,
+            velocity_window=window,
+            past_com=self._past,
             intervals=intervals,
             sampling_period=p.sampling_period,
             zeta=self.zeta,
             c_x=c_x,
             c_y=c_y,
-            supports=tuple(supports),
+            supports=plan,
             steps=tuple(steps),
             support_pose=support_pose,
             v_ref=tracked_v,
@@ -445,28 +506,22 @@ class HerdtMpc(LocomotionStage):
         return qp
 
     def _warm_start(self, qp: HerdtQp, grid: list[int], k: int) -> np.ndarray | None:
-        """The previous plan resampled on the new grid (jerks) and by footstep number."""
+        """The previous plan resampled on the new grid (jerks at the intervals' middles) and by footstep."""
         plan = self._plan
         if plan is None:
             return None
-        n, m = qp.n_jerk, len(qp.variables)
-        ux, uy, fx, fy = np.zeros(n), np.zeros(n), np.zeros(m), np.zeros(m)
-        for j, b in enumerate(grid):
-            mid = (grid[j - 1] if j else k) + b
-            ux[j], uy[j] = plan.jerk(mid // 2)
-        for i, number in enumerate(qp.variables):
-            pose = plan.footsteps.get(number)
-            if pose is None:
-                pose = self._support_pose
-            fx[i], fy[i] = pose.x, pose.y
-        return qp.variables_from(ux, uy, fx, fy)
+        jerks = [plan.jerk((a + b) // 2) for a, b in zip([k, *grid[:-1]], grid, strict=True)]
+        poses = [plan.footsteps.get(number, self._support_pose) for number in qp.variables]
+        u = np.array(jerks).T
+        f = np.array([(pose.x, pose.y) for pose in poses]).reshape(-1, 2).T
+        return qp.variables_from(u[0], u[1], f[0], f[1])
 
     def _solve(self, obs: Observation, goal: Pose2, k: int) -> None:
         clock = time.perf_counter_ns
         t0 = clock()
         qp, grid = self._build(obs, goal, k)
         t1 = clock()
-        outcome: QpOutcome = self.backend.solve(qp.P, qp.q, qp.G, qp.h, qp.x0)
+        outcome: QpOutcome = self.backend.solve(qp.P, qp.q, qp.G, qp.h, qp.x0, P_key=qp.P_key)
         self.sub_timings_ns["qp_build"] = t1 - t0
         self.sub_timings_ns["qp"] = outcome.solve_time_ns
         st = self._stats

@@ -137,25 +137,27 @@ def test_completes_paper_scenarios_on_lipm(scenario):
     assert summary["goal_error_m"] <= 0.03
     assert summary["goal_error_deg"] <= 5.0
     stats = summary["stats"]
-    assert stats["qp_solver"] == "osqp"
+    assert stats["qp_solver"] == "daqp"  # the default
     assert stats["stops"] >= 1  # stands at the end: no stepping in place forever
     assert result.trace[-1, TRACE_COLUMNS.index("phase")] == Phase.DOUBLE
     assert summary["steps"] == stats["touchdowns"] >= 4
 
 
 def test_qp_time_recorded_on_solve_cycles_only():
-    """sub_timings_ns['qp'] is the solve time on re-planning cycles and 0 on the others."""
+    """sub_timings_ns['qp'] and ['qp_build'] are the solve and build times on solve cycles, 0 elsewhere."""
     robot = get_robot("mighty")
     stage = HerdtMpc(HerdtMpcParams(solver="quadprog", replan_period=0.01), robot, DT)
     plant = LipmPlant(LipmParams(), robot, DT)
     obs = plant.reset(Pose2(0.0, 0.06, 0.0), Pose2(0.0, -0.06, 0.0))
     stage.reset(obs)
-    qp_ns = []
+    qp_ns, build_ns = [], []
     for _ in range(100):
         obs = plant.step(stage.step(obs, Pose2(0.2, 0.0, 0.0)), None)
         qp_ns.append(stage.sub_timings_ns["qp"])
+        build_ns.append(stage.sub_timings_ns["qp_build"])
     solved = [i for i, ns in enumerate(qp_ns) if ns > 0]
     assert solved == list(range(0, 100, 10))
+    assert [i for i, ns in enumerate(build_ns) if ns > 0] == solved
     assert stage.stats()["qp_solves"] == 10
 
 
@@ -163,6 +165,7 @@ def test_failed_solves_keep_the_plan_and_are_counted():
     """A solver that always fails (OSQP with one iteration) is counted, logged, and nothing crashes."""
     _, _, summary = run_lipm(
         "locomotion.kind=herdt-mpc",
+        "locomotion.solver=osqp",
         "locomotion.qp_max_iter=1",
         "scenario.duration=1.0",
         path=resolve_config("paper_b"),

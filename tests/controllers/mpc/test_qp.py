@@ -65,3 +65,37 @@ def test_backends_agree_on_first_jerk(mpc_problem, name):
     for a, b in zip(qp.jerks(ref.x), qp.jerks(other.x), strict=True):  # along x, along y
         a, b = a[0], b[0]  # the first jerk
         assert abs(a - b) <= 1e-6 * max(abs(a), abs(b)), (name, a, b)
+
+
+def test_daqp_warm_start_from_the_solution(mpc_problem):
+    """DAQP started from a problem's own solution returns it within two iterations; cold it takes more."""
+    qp = mpc_problem
+    backend = make_backend("daqp")
+    cold = backend.solve(qp.P, qp.q, qp.G, qp.h)
+    warm = backend.solve(qp.P, qp.q, qp.G, qp.h, cold.x)
+    assert cold.found and warm.found, (cold.status, warm.status)
+    assert warm.iterations <= 2 < cold.iterations
+    np.testing.assert_allclose(warm.x, cold.x, rtol=0.0, atol=1e-9)
+
+
+def test_daqp_keeps_one_factor_per_P_key(mpc_problem):
+    """Solves under one P_key share one factor of P and give what a solve without a key gives."""
+    qp = mpc_problem
+    backend = make_backend("daqp")
+    plain = backend.solve(qp.P, qp.q, qp.G, qp.h, qp.x0)
+    keyed = [backend.solve(qp.P, qp.q, qp.G, qp.h, qp.x0, P_key="walking") for _ in range(3)]
+    assert len(backend._factors._items) == 1
+    for outcome in keyed:
+        assert outcome.found
+        np.testing.assert_allclose(outcome.x, plain.x, rtol=0.0, atol=1e-12)
+
+
+def test_daqp_solves_a_semidefinite_problem():
+    """A positive semidefinite P (no Cholesky factor) goes to DAQP as it is and is solved."""
+    P = np.diag([1.0, 0.0])
+    q = np.array([-1.0, -1.0])
+    G = np.array([[0.0, 1.0], [0.0, -1.0]])
+    h = np.array([2.0, 0.0])  # 0 <= x_2 <= 2
+    outcome = make_backend("daqp").solve(P, q, G, h)
+    assert outcome.found, outcome.status
+    np.testing.assert_allclose(outcome.x, [1.0, 2.0], atol=1e-6)
