@@ -95,8 +95,8 @@ class _History:
         return float(row[0]), float(row[1])
 
     def back_many(self, cycles: np.ndarray) -> np.ndarray:
-        """Positions (K, 2) ``cycles[i]`` cycles ago (the oldest kept beyond the window)."""
-        return self._xy[(self._i - np.minimum(cycles, self.size - 1)) % self.size]
+        """Positions (K, 2) ``cycles[i]`` cycles ago, each at most ``size - 1``."""
+        return np.take(self._xy, self._i - cycles, axis=0, mode="wrap")
 
     def mean(self) -> tuple[float, float]:
         """Mean position over the window."""
@@ -119,5 +119,5 @@ class _Ring:
         row[1] = y
 
     def back_many(self, cycles: np.ndarray) -> np.ndarray:
-        """Points (K, 2) ``cycles[i]`` cycles ago (the oldest kept beyond the window)."""
-        return self._xy[(self._i - np.minimum(cycles, self.size - 1)) % self.size]
+        """Points (K, 2) ``cycles[i]`` cycles ago, each at most ``size - 1``."""
+        return np.take(self._xy, self._i - cycles, axis=0, mode="wrap")

@@ -317,19 +317,19 @@ def offset_map(intervals: tuple[float, ...], zeta: float) -> tuple[np.ndarray, n
 def _window_starts(
     intervals: tuple[float, ...], window: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Where the window before each sample starts: ``(i, u, past, past_rows, t_past)`` (cached).
+    """Where the window before each sample starts: ``(i, u, past, t_past)`` (cached).
 
     For a sample whose window starts after now, the start lies between the sample times
     ``times[i - 1]`` and ``times[i]`` (``times`` are 0 and the sample times) at fraction ``u``;
-    ``past`` marks the others, ``past_rows`` are their indices and ``t_past`` [s] <= 0 their
-    starts.
+    ``past`` marks the others (the first ones: the starts grow with the sample times) and
+    ``t_past`` [s] <= 0 are their starts.
     """
     times = np.concatenate(([0.0], np.cumsum(intervals)))
     t_back = times[1:] - window
     past = t_back <= 1e-9
     i = np.clip(np.searchsorted(times, t_back - 1e-9), 1, len(intervals))
     u = np.clip((t_back - times[i - 1]) / (times[i] - times[i - 1]), 0.0, 1.0)
-    out = (i, u, past, np.nonzero(past)[0], t_back[past])
+    out = (i, u, past, t_back[past])
     for array in out:
         array.flags.writeable = False
     return out
@@ -346,22 +346,22 @@ def _interpolated(rows: np.ndarray, i: np.ndarray, u: np.ndarray, past: np.ndarr
 class _WindowTerms:
     """The grid part of the COM's mean velocity over a window before each sample (cached).
 
-    ``V = A U + B c`` (per axis), except that a sample whose window starts before now, at
-    ``t_past``, takes the COM position there from the past: ``- x(t_past) / window`` more.
+    ``V = A U + B c`` (per axis), except that the first ``len(t_past)`` samples, whose
+    windows start before now, at ``t_past``, take the COM position there from the past:
+    ``- x(t_past) / window`` more.
     """
 
     window: float
     A: np.ndarray  # (N, N)
     B: np.ndarray  # (N, 3)
-    past: np.ndarray  # (K,) int, samples whose window starts before now
-    t_past: np.ndarray  # (K,) [s] <= 0, where those windows start
+    t_past: np.ndarray  # (K,) [s] <= 0, where the windows of the first K samples start
 
 
 @lru_cache(maxsize=512)
 def _window_terms(intervals: tuple[float, ...], zeta: float, window: float) -> _WindowTerms:
     """The window terms of ``intervals`` [s] and ``window`` [s] (cached; :func:`mean_velocity_map`)."""
     pr = prediction(intervals, zeta)
-    i, u, past, past_rows, t_past = _window_starts(intervals, window)
+    i, u, past, t_past = _window_starts(intervals, window)
     # the COM position X(t_i) = rows[i] U + S[i] c at t = 0 and at the samples
     rows = np.vstack((np.zeros(len(intervals)), pr.Ppu))
     S = np.vstack(((1.0, 0.0, 0.0), pr.Pps))
@@ -369,7 +369,6 @@ def _window_terms(intervals: tuple[float, ...], zeta: float, window: float) -> _
         window=window,
         A=(pr.Ppu - _interpolated(rows, i, u, past)) / window,
         B=(S[1:] - _interpolated(S, i, u, past)) / window,
-        past=past_rows,
         t_past=t_past,
     )
     terms.A.flags.writeable = False
@@ -378,22 +377,24 @@ def _window_terms(intervals: tuple[float, ...], zeta: float, window: float) -> _
 
 
 @lru_cache(maxsize=512)
-def _reference_window_map(intervals: tuple[float, ...], window: float) -> np.ndarray:
-    """(N, N): the previewed reference velocity to its own window mean, the past left out (cached)."""
-    i, u, past, _, _ = _window_starts(intervals, window)
+def _reference_window(intervals: tuple[float, ...], window: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(R, t_past)``: the previewed reference velocity to its own window mean, the past left
+    out, (N, N), and where the first samples' windows start before now (cached)."""
+    i, u, past, t_past = _window_starts(intervals, window)
     # the reference's displacement from now at t = 0 and at the samples: L (N + 1, N) on v_ref
     L = np.tril(np.ones((len(intervals) + 1, len(intervals))), -1) * np.asarray(intervals)
     R = (L[1:] - _interpolated(L, i, u, past)) / window
     R.flags.writeable = False
-    return R
+    return R, t_past
 
 
 @dataclass(frozen=True, eq=False)
 class _GridTerms:
     """Everything of the QP fixed by the grid, ``zeta``, the period, the weights, the window.
 
-    Both axes at once: with ``C`` (3, 2) the initial states, ``Zc @ C`` are the constant
-    terms of the ZMP at the samples and of the capture point at the last one (its last row),
+    Both axes at once, on the augmented states ``C`` (4, 2), one column ``(x, xd, xdd, o)``
+    per axis with ``o`` the CoP offset: ``Zc @ C`` are the constant terms of the CoP at the
+    samples and of the capture point at the last one (its last row, without the offset),
     ``Vs @ C`` the velocity's (less the past term with a window). The gradient's offset part
     per axis is ``QV (V0 - v_ref) + QZ (Z0 - r) + qj xdd_0`` (unscaled).
     """
@@ -403,8 +404,8 @@ class _GridTerms:
     T: np.ndarray
     t: np.ndarray
     Zu: np.ndarray  # (N, N) ZMP on E
-    Zc: np.ndarray  # (N + 1, 3) ZMP and last capture point on the initial state
-    Vs: np.ndarray  # (N, 3) tracked velocity on the initial state
+    Zc: np.ndarray  # (N + 1, 4) CoP and last capture point on the augmented state
+    Vs: np.ndarray  # (N, 4) tracked velocity on the augmented state
     Cu: np.ndarray  # (N,) capture point at the last sample, on E
     H_EE: np.ndarray  # (N, N) unscaled
     QV: np.ndarray  # (N, N) alpha Vu' W
@@ -441,8 +442,11 @@ def _grid_terms(
     cu = pr.Ppu[-1] + pr.Pvu[-1] / zeta
     Cs = pr.Pps[-1] + pr.Pvs[-1] / zeta + float(cu @ t) * e3
     H_jerk = T.T @ (w[:, None] * T)
+    n = len(intervals)
+    offset = np.append(np.ones(n), 0.0)[:, None]  # the CoP offset enters the ZMP, not the capture point
+    Zc = np.hstack((np.vstack((Zs, Cs)), offset))
     terms = _GridTerms(
-        n=len(intervals), w=w, T=T, t=t, Zu=Zu, Zc=np.vstack((Zs, Cs)), Vs=Vs, Cu=cu @ T,
+        n=n, w=w, T=T, t=t, Zu=Zu, Zc=Zc, Vs=np.hstack((Vs, np.zeros((n, 1)))), Cu=cu @ T,
         H_EE=alpha * Vu.T @ (w[:, None] * Vu) + beta * Zu.T @ (w[:, None] * Zu) + gamma * H_jerk,
         QV=alpha * Vu.T * w, QZ=beta * Zu.T * w, qj=gamma * T.T @ (w * t), beta=beta, window=wt,
     )  # fmt: skip
@@ -620,31 +624,48 @@ def build_qp(
     pt = _pattern_terms(grid, plan.pattern, terminal_capture)
     n = grid.n
     variables = plan.variables
-    C = np.array((c_x, c_y)).T  # (3, 2): the initial states, one column per axis
+    C = np.array(((*c_x, zmp_offset[0]), (*c_y, zmp_offset[1]))).T  # (4, 2): the augmented states
 
     # the residuals the gradient maps: [V0 - v_ref; Z0 - r; xdd_0], (2 N + 1, 2)
     residuals = np.empty((2 * n + 1, 2))
-    np.matmul(grid.Vs, C, out=residuals[:n])
-    if grid.window is not None and len(grid.window.past):
-        wt = grid.window
-        residuals[wt.past] -= past_com(wt.t_past) / wt.window
-    residuals[:n] -= v_ref
-    points = grid.Zc @ C  # the ZMP at the samples and the capture point at the last one
-    points[:n] += zmp_offset  # the CoP
+    v0 = residuals[:n]
+    np.matmul(grid.Vs, C, out=v0)
+    if grid.window is not None and (k := len(grid.window.t_past)):
+        v0[:k] -= past_com(grid.window.t_past) / grid.window.window
+    v0 -= v_ref
+    points = grid.Zc @ C  # the CoP at the samples and the capture point at the last one
     # the soles: reference points (rotated sole centre, plus the pose when known), table rows
     scx, scy = sole_centre
-    sole_b = (sole.x_max, -sole.x_min, sole.y_max, -sole.y_min)
     single_margin = margin if sole_margin is None else sole_margin
+    b0, b1 = sole.x_max - single_margin, -sole.x_min - single_margin
+    b2, b3 = sole.y_max - single_margin, -sole.y_min - single_margin
     ref_points = []
-    table = []
+    table = []  # flat: (n_x, n_y, b) per row
     for f in plan.feet:
         c, s = math.cos(f.yaw), math.sin(f.yaw)
-        px, py = (f.pose.x, f.pose.y) if f.pose is not None else (0.0, 0.0)
-        ref_points.append((c * scx - s * scy + px, s * scx + c * scy + py))
-        for nx, ny, b in ((c, s, sole_b[0]), (-c, -s, sole_b[1]), (-s, c, sole_b[2]), (s, -c, sole_b[3])):
-            table.append((nx, ny, b - single_margin + (nx * px + ny * py)))
+        if f.pose is None:
+            ref_points.append((c * scx - s * scy, s * scx + c * scy))
+            table += (c, s, b0, -c, -s, b1, -s, c, b2, s, -c, b3)
+        else:
+            px, py = f.pose.x, f.pose.y
+            ref_points.append((c * scx - s * scy + px, s * scx + c * scy + py))
+            cx, sy, sx, cy = c * px, s * py, s * px, c * py
+            table += (
+                c,
+                s,
+                b0 + (cx + sy),
+                -c,
+                -s,
+                b1 + (-cx - sy),
+                -s,
+                c,
+                b2 + (-sx + cy),
+                s,
+                -c,
+                b3 + (sx - cy),
+            )
     for j in pt.transfers:
-        table += _transfer_rows(plan, j, sole_b, margin)
+        table += _transfer_rows(plan, j, sole, margin)
     r = residuals[n : 2 * n]
     np.matmul(pt.r_foot, ref_points, out=r)
     if len(pt.centred):
@@ -652,21 +673,21 @@ def build_qp(
     np.subtract(points[:n], r, out=r)
     residuals[2 * n] = C[2]
     q = (pt.Q @ residuals).T.ravel()
-    rows = np.array(table)
+    rows = np.array(table).reshape(-1, 3)
     if plan.hulls:
         rows = np.concatenate((rows, *(_halfplane_table(h, margin) for h in plan.hulls)))
-    rows = rows[pt.rows_source]
+    rows = rows.take(pt.rows_source, axis=0)
     normals = rows[:, :2]
     # ZMP constraints [n_x K_j, n_y K_j] y <= b - n' p_j, then the footstep-region rows
-    region_entries, region_h = _region_rows(steps, variables, support_pose, region, n)
+    region_index, region_values, region_h = _region_rows(steps, variables, support_pose, region, n)
     count = len(rows)
     G = np.zeros((count + len(region_h), 2 * (n + pt.m)))
     np.multiply(normals[:, :, None], pt.K[:, None, :], out=G[:count].reshape(count, 2, -1))
     h = np.empty(count + len(region_h))
-    np.subtract(rows[:, 2], (normals * points[pt.rows_sample]).sum(axis=1), out=h[:count])
+    offsets = np.einsum("ij,ij->i", normals, points.take(pt.rows_sample, axis=0))
+    np.subtract(rows[:, 2], offsets, out=h[:count])
     if region_h:
-        row, column, value = region_entries
-        G[count:][row, column] = value
+        np.put(G[count:], region_index, region_values)
         h[count:] = region_h
     return HerdtQp(
         P=pt.P.copy(), q=q, G=G, h=h, intervals=intervals, c_x=c_x, c_y=c_y, plan=plan, steps=steps,
@@ -674,10 +695,8 @@ def build_qp(
     )  # fmt: skip
 
 
-def _transfer_rows(
-    plan: SupportPlan, j: int, sole_b: tuple[float, float, float, float], margin: float
-) -> list[tuple[float, float, float]]:
-    """The four table rows ``(n_x, n_y, b)`` of transfer sample ``j`` (the SampleSupport docstring).
+def _transfer_rows(plan: SupportPlan, j: int, sole: Sole, margin: float) -> list[float]:
+    """The four table rows ``(n_x, n_y, b)`` of transfer sample ``j``, flat (the SampleSupport docstring).
 
     ``z = (1 - s) p_prev + s p_foot + M u`` with ``M = (1 - s) R_prev + s R_foot`` and ``u``
     in the sole: the sole's local normals ``N`` give ``N M^-1 (z - (1 - s) p_prev - s p_foot) <= b``
@@ -690,15 +709,32 @@ def _transfer_rows(
     ms = s2 * math.sin(prev.yaw) + s1 * math.sin(foot.yaw)
     det = mc * mc + ms * ms
     a, b = mc / det, ms / det
-    normals = ((a, b), (-a, -b), (-b, a), (b, -a))
+    bounds = (sole.x_max - margin, -(sole.x_min + margin), sole.y_max - margin, -(sole.y_min + margin))
     out = []
-    for (nx, ny), bound in zip(normals, sole_b, strict=True):
-        bound -= margin
+    for (nx, ny), bound in zip(((a, b), (-a, -b), (-b, a), (b, -a)), bounds, strict=True):
         for sole_ref, share in ((prev, s2), (foot, s1)):
             if sole_ref.pose is not None:
                 bound += share * (nx * sole_ref.pose.x + ny * sole_ref.pose.y)
-        out.append((nx, ny, bound))
+        out += (nx, ny, bound)
     return out
+
+
+@lru_cache(maxsize=256)
+def _region_index(layout: tuple[tuple[int, int], ...], n: int, m: int, rows: int) -> np.ndarray:
+    """Flat indices in the region block of the entries :func:`_region_rows` gives, in its order (cached).
+
+    ``layout``: per constrained footstep, its column and the previous foot's (-1: known);
+    ``rows``: the region's rows per footstep.
+    """
+    nv = 2 * (n + m)
+    index = []
+    for k, (col, prev) in enumerate(layout):
+        for i in range(rows):
+            row = (k * rows + i) * nv
+            index += (row + n + col, row + 2 * n + m + col)
+            if prev >= 0:
+                index += (row + n + prev, row + 2 * n + m + prev)
+    return np.array(index, dtype=np.intp)
 
 
 def _region_rows(
@@ -707,18 +743,16 @@ def _region_rows(
     support_pose: Pose2 | None,
     region: tuple[tuple[float, float], ...],
     n: int,
-) -> tuple[tuple[list[int], list[int], list[float]], list[float]]:
+) -> tuple[np.ndarray, list[float], list[float]]:
     """Footstep ``i`` inside the region relative to the foot before it (module docstring).
 
     Returns:
-        ``((row, column, value), h)``: the rows' nonzero entries (rows counted from the
-        first region row) and right-hand sides, as lists.
+        ``(index, values, h)``: the rows' nonzero entries as flat indices in the region's
+        block of ``G`` and their values, and the rows' right-hand sides.
     """
-    m = len(variables)
     col = {index: i for i, index in enumerate(variables)}
     hp = _halfplane_rows(tuple(tuple(v) for v in region))
-    rows: list[int] = []
-    cols: list[int] = []
+    layout = []
     values: list[float] = []
     h: list[float] = []
     prev_pose, prev_yaw, prev_index = support_pose, None if support_pose is None else support_pose.yaw, 0
@@ -728,26 +762,21 @@ def _region_rows(
         if step.known is None:
             side = step.foot.side
             c, s = math.cos(prev_yaw), math.sin(prev_yaw)
-            ix, iy = n + col[step.index], 2 * n + m + col[step.index]
-            chained = prev_pose is None  # the previous foot is a variable too
-            if chained:
-                px, py = n + col[prev_index], 2 * n + m + col[prev_index]
-            for a, b, bound in hp:
-                cdx = a * c - b * side * s
-                cdy = a * s + b * side * c
-                row = len(h)
-                if chained:
-                    rows += (row, row, row, row)
-                    cols += (ix, iy, px, py)
+            if prev_pose is None:  # the previous foot is a variable too
+                layout.append((col[step.index], col[prev_index]))
+                for a, b, bound in hp:
+                    cdx, cdy = a * c - b * side * s, a * s + b * side * c
                     values += (cdx, cdy, -cdx, -cdy)
                     h.append(bound)
-                else:
-                    rows += (row, row)
-                    cols += (ix, iy)
+            else:
+                layout.append((col[step.index], -1))
+                px, py = prev_pose.x, prev_pose.y
+                for a, b, bound in hp:
+                    cdx, cdy = a * c - b * side * s, a * s + b * side * c
                     values += (cdx, cdy)
-                    h.append(bound + (cdx * prev_pose.x + cdy * prev_pose.y))
+                    h.append(bound + (cdx * px + cdy * py))
         prev_pose, prev_yaw, prev_index = step.known, step.yaw, step.index
-    return (rows, cols, values), h
+    return _region_index(tuple(layout), n, len(variables), len(hp)), values, h
 
 
 # ---------------------------------------------------------------------------------------
@@ -780,8 +809,8 @@ def mean_velocity_map(
     """
     wt = _window_terms(intervals, zeta, window)
     b = wt.B @ np.array((c_x, c_y)).T
-    if len(wt.past):
-        b[wt.past] -= past(wt.t_past) / window
+    if k := len(wt.t_past):
+        b[:k] -= past(wt.t_past) / window
     return wt.A, b[:, 0], b[:, 1]
 
 
@@ -802,8 +831,8 @@ def window_reference(
         past: callable ``past(t) -> (K, 2)``, the reference displacement from each ``t <= 0``
             s to now [m] (an array).
     """
-    out = _reference_window_map(intervals, window) @ v_ref
-    _, _, _, past_rows, t_past = _window_starts(intervals, window)
-    if len(past_rows):
-        out[past_rows] += past(t_past) / window
+    R, t_past = _reference_window(intervals, window)
+    out = R @ v_ref
+    if k := len(t_past):
+        out[:k] += past(t_past) / window
     return out

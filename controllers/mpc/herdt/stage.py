@@ -32,6 +32,9 @@ from controllers.types import Command, ComState, Foot, Observation, Phase, Pose2
 from robots import RobotDescription
 
 WALK, STAND = "walk", "stand"  # the stage's modes
+# which sole holds each sample: (foot, previous, share, hull, u) per sample (_support_layout)
+_Ints = tuple[int, ...]
+_Layout = tuple[_Ints, _Ints, tuple[float, ...], _Ints, tuple[float | None, ...]]
 
 
 @LOCOMOTION_STAGES.register("herdt-mpc")
@@ -39,7 +42,7 @@ class HerdtMpc(LocomotionStage):
     """Herdt et al. 2010 MPC: jerk LIPM, previewed footsteps as variables, velocity from the goal."""
 
     Params = HerdtMpcParams
-    summary = "Herdt et al. 2010 MPC with automatic footstep placement (QP per solve, qpsolvers/CasADi)"
+    summary = "Herdt et al. 2010 MPC with automatic footstep placement (QP per solve: DAQP/qpsolvers/CasADi)"
 
     def __init__(self, params: HerdtMpcParams, robot: RobotDescription, dt: float) -> None:
         super().__init__(params, robot, dt)
@@ -77,7 +80,7 @@ class HerdtMpc(LocomotionStage):
         # the grid's intervals, by the cycles to its first sample
         self._intervals: dict[int, tuple[float, ...]] = {}
         self._last_times: tuple[np.ndarray, np.ndarray] | None = None  # see _cycles_ago
-        self._layouts: dict[tuple[int, int, int], Any] = {}  # see _support_layout
+        self._layouts: dict[tuple[int, int, int], _Layout] = {}  # see _support_layout
         self._reset_state()
 
     # -- bookkeeping -------------------------------------------------------------------
@@ -122,17 +125,20 @@ class HerdtMpc(LocomotionStage):
         self._trunk_yaw = obs.T_world_body.yaw
 
     def _cycles_ago(self, t: np.ndarray) -> np.ndarray:
-        """Cycles from each time ``t <= 0`` s to now (the last read-only ``t`` is remembered)."""
+        """Cycles from each time ``t <= 0`` s to now, at most the rings' (the last read-only t is kept)."""
         last = self._last_times
         if last is not None and last[0] is t:
             return last[1]
-        cycles = np.rint(-t / self.dt).astype(int)
+        cycles = np.minimum(np.rint(-t / self.dt).astype(int), self._history.size - 1)
         if not t.flags.writeable:  # the grid's cached times: asked again at the next solves
             self._last_times = (t, cycles)
         return cycles
 
     def _past_reference(self, t: np.ndarray) -> np.ndarray:
-        """Reference displacements (K, 2) from each ``t <= 0`` s ago to now [m] (zero while standing)."""
+        """Reference displacements (K, 2) from each ``t <= 0`` s ago to now [m] (zero while standing).
+
+        Both rings keep the same number of cycles (``_cycles_ago``).
+        """
         return np.subtract(self._ref_path, self._ref_history.back_many(self._cycles_ago(t)))
 
     def _past(self, t: np.ndarray) -> np.ndarray:
@@ -381,11 +387,7 @@ class HerdtMpc(LocomotionStage):
                 )
         return SupportPlan(feet, foot, previous, share, hull, hulls, centre)
 
-    def _support_layout(
-        self, grid: list[int], n_steps: int
-    ) -> tuple[
-        tuple[int, ...], tuple[int, ...], tuple[float, ...], tuple[int, ...], tuple[float | None, ...]
-    ]:
+    def _support_layout(self, grid: list[int], n_steps: int) -> _Layout:
         """Which sole holds each sample, relative to the timeline (cached on its position there).
 
         Sample ``s`` falls in step ``i`` (0 the current one), ``tau`` cycles after its start:
@@ -510,11 +512,15 @@ class HerdtMpc(LocomotionStage):
         plan = self._plan
         if plan is None:
             return None
-        jerks = [plan.jerk((a + b) // 2) for a, b in zip([k, *grid[:-1]], grid, strict=True)]
+        if grid == plan.boundaries:  # re-planning within the same samples: the plan's own jerks
+            ux, uy = plan.ux, plan.uy
+        elif grid[:-1] == plan.boundaries[1:]:  # one sample on: the plan's jerks after its first, then 0
+            ux, uy = np.append(plan.ux[1:], 0.0), np.append(plan.uy[1:], 0.0)
+        else:
+            ux, uy = np.array([plan.jerk((a + b) // 2) for a, b in zip([k, *grid[:-1]], grid, strict=True)]).T
         poses = [plan.footsteps.get(number, self._support_pose) for number in qp.variables]
-        u = np.array(jerks).T
         f = np.array([(pose.x, pose.y) for pose in poses]).reshape(-1, 2).T
-        return qp.variables_from(u[0], u[1], f[0], f[1])
+        return qp.variables_from(ux, uy, f[0], f[1])
 
     def _solve(self, obs: Observation, goal: Pose2, k: int) -> None:
         clock = time.perf_counter_ns
@@ -541,9 +547,7 @@ class HerdtMpc(LocomotionStage):
                 })  # fmt: skip
             return
         ux, uy, poses = qp.unpack(outcome.x)
-        self._plan = _Plan(
-            grid, ux.copy(), uy.copy(), poses, outcome.x, qp.variables, qp.n_jerk, qp.v_preview
-        )
+        self._plan = _Plan(grid, ux, uy, poses, outcome.x, qp.variables, qp.n_jerk, qp.v_preview)
         self._init_reference(obs)
         if self._mode == WALK and not self._frozen:
             target = poses.get(self._stats.touchdowns + 1)
