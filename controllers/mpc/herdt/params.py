@@ -94,7 +94,7 @@ class HerdtMpcParams:
         gt=0.0,
     )
     solver: str = param(
-        "osqp", "-", "QP back-end: a qpsolvers name or casadi-PLUGIN (see controllers.mpc.qp)"
+        "daqp", "-", "QP back-end: daqp, a qpsolvers name or casadi-PLUGIN (see controllers.mpc.qp)"
     )
     qp_eps: float = param(1e-5, "-", "OSQP / ProxQP absolute and relative tolerance", gt=0.0)
     qp_max_iter: int = param(4000, "-", "OSQP iteration limit", ge=1)
