@@ -37,7 +37,9 @@ SCENARIOS = ("paper_a", "paper_b", "paper_c")
 BASELINE = "rail-zmp"
 
 
-def variants(only: list[str] | None, replan: float | None) -> list[tuple[str, list[str]]]:
+def variants(
+    only: list[str] | None, replan: float | None, solvers: list[str] | None = None
+) -> list[tuple[str, list[str]]]:
     """(label, overrides) of every stack (the baseline always), herdt-mpc once per QP back-end."""
     out = []
     for kind in locomotion_names():
@@ -47,7 +49,11 @@ def variants(only: list[str] | None, replan: float | None) -> list[tuple[str, li
             from controllers.mpc.qp import available_solvers
 
             extra = [] if replan is None else [f"locomotion.replan_period={replan}"]
-            for solver in available_solvers():
+            known = available_solvers()
+            unknown = sorted(set(solvers or ()) - set(known))
+            if unknown:
+                raise SystemExit(f"unknown QP back-end(s) {unknown}; installed: {', '.join(known)}")
+            for solver in solvers or known:
                 out.append(
                     (
                         f"herdt-mpc/{solver}",
@@ -95,11 +101,12 @@ def main() -> None:
     parser.add_argument(
         "--scenarios", nargs="*", default=list(SCENARIOS), help="scenarios (default: the paper's)"
     )
+    parser.add_argument("--solvers", nargs="*", help="herdt-mpc QP back-ends (default: every installed one)")
     parser.add_argument("--duration", type=float, default=None, help="cut every scenario to this [s]")
     args = parser.parse_args()
     cut = [] if args.duration is None else [f"scenario.duration={args.duration}"]
     rows = []
-    for label, overrides in variants(args.only, args.replan):
+    for label, overrides in variants(args.only, args.replan, args.solvers):
         row = Row(label)
         for name in args.scenarios:
             try:

@@ -93,3 +93,20 @@ def test_shipped_suites_expand(path):
         per_stack = len(runs) / len(suite.stacks)
         times = {float(dict(r.params)["scenario.goals[1].t"]) for r in runs}
         assert per_stack >= 500 and max(times) - min(times) >= 1.6 - 1e-9
+
+
+PUBLISHED = sorted((suite_files()[0].parent / "published").glob("*.toml"))
+
+
+def test_the_published_suites_are_the_bundled_ones_on_coarser_grids():
+    """Each published suite (results/) keeps its bundled suite's name, base and report, every stack."""
+    assert {p.stem for p in PUBLISHED} == {"goal-change", "push", "responsiveness", "timing", "paper"}
+    bundled = {p.stem: p for p in suite_files()}
+    for path in PUBLISHED:
+        suite, original = load_suite(path), load_suite(bundled[path.stem])
+        assert suite.name == original.name and suite.description
+        assert set(suite.stacks) >= set(original.stacks)
+        assert suite.base == original.base and suite.report == original.report
+        assert set(suite.plants) <= {"lipm", "pybullet", "mujoco"}
+        published, full = (len(expand(s, ["plant.kind=lipm"]).runs) for s in (suite, original))
+        assert 0 < published <= full
