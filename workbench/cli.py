@@ -208,7 +208,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         bar.update(1)
 
     try:
-        result = run_suite(expansion, out, backend, on_start, on_row, command=sys.argv)
+        result = run_suite(expansion, out, backend, on_start, on_row, command=args.argv)
     except KeyboardInterrupt:
         if bars:
             bars[0].close()
@@ -246,7 +246,7 @@ def cmd_report(args: argparse.Namespace) -> int:
         else:
             print(headline_markdown(root))
         return 0
-    files = build_report(Path(args.results), Path(args.out) if args.out else None)
+    files = build_report(Path(args.results), Path(args.out) if args.out else None, animations=args.animations)
     for kind, path in files.items():
         print(f"{kind:9s} {path}")
     return 0
@@ -303,6 +303,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="print the headline table of the results folders under RESULTS (the published results/)",
     )
     report.add_argument("--update-readme", metavar="README", help="with --headline: rewrite README's table")
+    report.add_argument(
+        "--animations",
+        action="store_true",
+        help="also render the animations the suites ask for ([report] animations; runs them again)",
+    )
     report.set_defaults(func=cmd_report)
     return parser
 
@@ -310,6 +315,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = ["workbench", *(sys.argv[1:] if argv is None else argv)]  # as recorded in sessions.jsonl
     try:
         return args.func(args)
     except ConfigError as exc:

@@ -21,6 +21,7 @@ from pathlib import Path
 from workbench import __version__
 from workbench.errors import ConfigError
 from workbench.report import figures, tables
+from workbench.report.animations import animation_figures
 from workbench.report.data import ResultsData, SuiteData, load_results
 from workbench.report.render import Block, Bullets, Figure, Heading, Paragraph, to_html, to_markdown
 from workbench.suites.environment import environment
@@ -116,7 +117,7 @@ def _failure_reasons(suite: SuiteData) -> tables.Table | None:
     )
 
 
-def _suite_blocks(data: ResultsData, suite: SuiteData, out: Path) -> list[Block]:
+def _suite_blocks(data: ResultsData, suite: SuiteData, out: Path, animations: bool = False) -> list[Block]:
     hints = suite.report
     blocks: list[Block] = [Heading(f"Suite {suite.name}")]
     if suite.record.get("description"):
@@ -165,6 +166,7 @@ def _suite_blocks(data: ResultsData, suite: SuiteData, out: Path) -> list[Block]
     path = figures.capture_point_figure(suite, out)
     if path is not None:
         blocks.append(Figure(f"{suite.name}: capture point at touchdown, per stack", path))
+    blocks += animation_figures(data, suite, out, render=animations)
     reasons = _failure_reasons(suite)
     if reasons is not None:
         blocks.append(reasons)
@@ -193,7 +195,7 @@ def _check_grid_paths(suite: SuiteData, hint: str, *paths: str) -> None:
             )
 
 
-def build_blocks(data: ResultsData, out: Path) -> list[Block]:
+def build_blocks(data: ResultsData, out: Path, animations: bool = False) -> list[Block]:
     """Every block of the report, writing its figures into ``out``."""
     blocks: list[Block] = [
         Heading("Biped workbench: benchmark report", 1),
@@ -208,7 +210,7 @@ def build_blocks(data: ResultsData, out: Path) -> list[Block]:
         _sessions_table(data),
     ]
     for suite in data.suites:
-        blocks += _suite_blocks(data, suite, out)
+        blocks += _suite_blocks(data, suite, out, animations)
     if not any(s.report.get("timing") for s in data.suites) and data.suites:
         pooled = SuiteData("all suites", {}, tuple(r for s in data.suites for r in s.rows))
         blocks.append(Heading("Timing (all suites)"))
@@ -217,9 +219,10 @@ def build_blocks(data: ResultsData, out: Path) -> list[Block]:
     return blocks
 
 
-def build_report(results: Path, out: Path | None = None) -> dict[str, Path]:
+def build_report(results: Path, out: Path | None = None, animations: bool = False) -> dict[str, Path]:
     """Write ``report.md`` (figures beside it) and ``report.html`` (self-contained) into
-    ``out`` (default ``results/report``); returns the files written.
+    ``out`` (default ``results/report``); returns the files written. ``animations``: also
+    render the animations the suites ask for that are not there yet (it simulates them again).
 
     Raises:
         ConfigError: ``results`` is not a results folder.
@@ -227,7 +230,7 @@ def build_report(results: Path, out: Path | None = None) -> dict[str, Path]:
     data = load_results(results)
     out = Path(out) if out is not None else Path(results) / "report"
     out.mkdir(parents=True, exist_ok=True)
-    blocks = build_blocks(data, out)
+    blocks = build_blocks(data, out, animations)
     markdown = out / "report.md"
     page = out / "report.html"
     markdown.write_text(to_markdown(blocks, out))

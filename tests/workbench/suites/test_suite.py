@@ -106,7 +106,8 @@ def test_the_published_suites_are_the_bundled_ones_on_coarser_grids():
         suite, original = load_suite(path), load_suite(bundled[path.stem])
         assert suite.name == original.name and suite.description
         assert set(suite.stacks) >= set(original.stacks)
-        assert suite.base == original.base and suite.report == original.report
+        assert suite.base == original.base
+        assert {k: v for k, v in suite.report.items() if k != "animations"} == original.report
         assert set(suite.plants) <= {"lipm", "pybullet", "mujoco"}
         published, full = (len(expand(s, ["plant.kind=lipm"]).runs) for s in (suite, original))
         assert 0 < published <= full
