@@ -39,6 +39,8 @@ def screenshot(page: Path, out: Path, width: int = 1280, height: int = 16000) ->
     image = Image.open(out).convert("RGB")
     blank = Image.new("RGB", image.size, (255, 255, 255))
     box = ImageChops.difference(image, blank).getbbox()
+    if box is not None and box[3] >= image.height - 1:
+        print(f"screenshot_report: the page is taller than {height} px; cut there (raise --height)")
     if box is not None:
         image.crop((0, 0, image.width, min(image.height, box[3] + 20))).save(out)
     return out
@@ -49,9 +51,10 @@ def main() -> None:
     parser.add_argument("page", type=Path, help="the report.html to render")
     parser.add_argument("--out", type=Path, help="the PNG to write (default: beside the page)")
     parser.add_argument("--width", type=int, default=1280, help="window width [px]")
+    parser.add_argument("--height", type=int, default=16000, help="window height [px], more than the page's")
     args = parser.parse_args()
     out = args.out or args.page.with_name("report-screenshot.png")
-    print(screenshot(args.page, out, args.width))
+    print(screenshot(args.page, out, args.width, args.height))
 
 
 if __name__ == "__main__":
