@@ -3,9 +3,10 @@
 For each results folder given (written by ``workbench bench --out``) this copies it to
 ``results/<suite>/``, builds its report there (``report/report.md``, ``report/report.html``,
 the figures and the animations the suite asks for), compresses ``results.csv`` to
-``results.csv.gz`` and writes ``results/README.md``: per suite, its runs, the commit and the
-command that regenerates it, and the bench's wall time when a ``bench.time`` file (the
-output of ``/usr/bin/time -f "%e s wall"``) sits in the folder. Then regenerate the README's
+``results.csv.gz``, leaves the per-run traces out (the report's figures hold them) and writes
+``results/README.md``: per suite, its runs, the commit and the command that regenerates it,
+and the bench's wall time when a ``bench.time`` file (the output of
+``/usr/bin/time -f "%e s wall"``) sits in the folder. Then regenerate the README's
 headline table with ``workbench report --headline results --update-readme README.md``.
 
 Usage:
@@ -40,6 +41,7 @@ def publish(source: Path, results: Path) -> Path:
             shutil.rmtree(target)
         shutil.copytree(source, target)
     build_report(target, target / "report", animations=True)
+    shutil.rmtree(target / "traces", ignore_errors=True)  # drawn in the report; the bench writes them again
     csv = target / RESULTS_NAME
     if csv.exists():
         packed = target / (RESULTS_NAME + ".gz")
