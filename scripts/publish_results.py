@@ -19,6 +19,7 @@ import argparse
 import gzip
 import shutil
 import sys
+import tempfile
 from pathlib import Path
 
 from workbench.report.build import build_report
@@ -37,9 +38,16 @@ def publish(source: Path, results: Path) -> Path:
         raise SystemExit(f"{source}: expected one suite, found {[s.name for s in data.suites]}")
     target = results / data.suites[0].name
     if target.resolve() != source.resolve():
-        if target.exists():
-            shutil.rmtree(target)
-        shutil.copytree(source, target)
+        with tempfile.TemporaryDirectory() as keep:
+            animations = target / "report" / "animations"  # kept: rendering them simulates again
+            if animations.is_dir():
+                shutil.move(animations, Path(keep) / "animations")
+            if target.exists():
+                shutil.rmtree(target)
+            shutil.copytree(source, target)
+            if (Path(keep) / "animations").is_dir():
+                (target / "report").mkdir(parents=True, exist_ok=True)
+                shutil.move(Path(keep) / "animations", animations)
     build_report(target, target / "report", animations=True)
     shutil.rmtree(target / "traces", ignore_errors=True)  # drawn in the report; the bench writes them again
     csv = target / RESULTS_NAME

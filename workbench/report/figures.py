@@ -34,6 +34,17 @@ OUTCOME_NAMES = ("reached", "walked, not reached", "stalled", "fell", "failed", 
 NO_RUN = len(OUTCOME_NAMES) - 1
 
 
+def _horizontal() -> dict[str, Any]:
+    """boxplot's keyword for horizontal boxes (``orientation`` since Matplotlib 3.10, ``vert`` before)."""
+    import matplotlib
+
+    major, minor = (int(part) for part in matplotlib.__version__.split(".")[:2])
+    return {"orientation": "horizontal"} if (major, minor) >= (3, 10) else {"vert": False}
+
+
+_HORIZONTAL = _horizontal()
+
+
 def _slug(text: str) -> str:
     return "".join(c if c.isalnum() or c in "-_" else "-" for c in text)
 
@@ -164,17 +175,28 @@ def stage_boxes(folder: Path, suite: SuiteData, out: Path, stages: tuple[str, ..
             present.append((stage, data))
     if not present:
         return None
-    fig, axes = plt.subplots(1, len(present), figsize=(3.2 * len(present), 4.2), squeeze=False, sharey=True)
-    for ax, (stage, data) in zip(axes[0], present, strict=True):
+    columns = min(3, len(present))
+    rows = -(-len(present) // columns)
+    height = 0.6 + 0.24 * len(pairs)
+    fig, axes = plt.subplots(
+        rows, columns, figsize=(4.4 * columns, height * rows), squeeze=False, sharey=True
+    )
+    labels = [label(s, p) for s, p in pairs]
+    for ax in axes.flat[len(present) :]:
+        ax.set_visible(False)
+    for ax, (stage, data) in zip(axes.flat, present, strict=False):
         values = [d if d is not None and d.size else np.array([np.nan]) for d in data]
-        ax.boxplot(values, whis=(1, 99), showfliers=False)
-        ax.set_xticks(range(1, len(pairs) + 1))
-        ax.set_xticklabels([label(s, p) for s, p in pairs], rotation=60, ha="right", fontsize=7)
-        ax.set_yscale("log")
+        ax.boxplot(values, whis=(1, 99), showfliers=False, **_HORIZONTAL)
+        ax.set_yticks(range(1, len(pairs) + 1))
+        ax.set_yticklabels(labels, fontsize=8)
+        ax.set_xscale("log")
+        ax.xaxis.set_minor_formatter(plt.NullFormatter())  # the decades only: no overlapping labels
         ax.set_title(stage, fontsize=10)
-        ax.grid(axis="y", alpha=0.3, which="both")
-    axes[0][0].set_ylabel("compute per cycle [us] (box: quartiles, whiskers: 1-99 %)")
-    fig.suptitle(f"{suite.name}: compute per cycle per stage", fontsize=10)
+        ax.grid(axis="x", alpha=0.3, which="both")
+    axes.flat[0].invert_yaxis()  # the first stack on top (the axes share y)
+    for ax in axes[-1]:
+        ax.set_xlabel("compute per cycle [us]", fontsize=8)
+    fig.suptitle(f"{suite.name}: compute per cycle per stage (box: quartiles, whiskers: 1-99 %)", fontsize=10)
     fig.tight_layout()
     path = out / f"stages-{_slug(suite.name)}.png"
     fig.savefig(path, dpi=110)
