@@ -53,8 +53,9 @@ def publish(source: Path, results: Path) -> Path:
     csv = target / RESULTS_NAME
     if csv.exists():
         packed = target / (RESULTS_NAME + ".gz")
-        with csv.open("rb") as raw, gzip.open(packed, "wb", compresslevel=9) as out:
-            shutil.copyfileobj(raw, out)
+        with csv.open("rb") as raw, packed.open("wb") as file:  # mtime 0: the same bytes each time
+            with gzip.GzipFile(fileobj=file, mode="wb", compresslevel=9, mtime=0) as out:
+                shutil.copyfileobj(raw, out)
         csv.unlink()
         if packed.stat().st_size > MAX_COMPRESSED:
             packed.unlink()
