@@ -22,6 +22,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+from workbench.errors import ConfigError
 from workbench.report.build import build_report
 from workbench.report.data import load_results
 from workbench.suites.results import RESULTS_NAME
@@ -89,7 +90,7 @@ def index(results: Path) -> str:
     for folder in sorted(p for p in results.iterdir() if p.is_dir()):
         try:
             data = load_results(folder)
-        except Exception:  # noqa: BLE001 - not a results folder
+        except ConfigError:  # not a results folder
             continue
         for suite in data.suites:
             sessions = [s for s in data.sessions if s.get("suite") == suite.name]

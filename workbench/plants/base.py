@@ -35,6 +35,7 @@ class Plant(ABC):
     summary: ClassVar[str] = ""
     takes_joint_targets: ClassVar[bool] = False  # whether step() needs IK output
     default_ik: ClassVar[str] = "none"
+    records_poses: ClassVar[bool] = False  # whether it fills keyframes (snapshots, animations)
 
     def __init__(self, params: Any, robot: RobotDescription, dt: float) -> None:
         self.params = params

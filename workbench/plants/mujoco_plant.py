@@ -139,6 +139,7 @@ class MujocoPlant(Plant):
     summary = "MuJoCo forward dynamics, position-servoed joints, measured COM/CoP/contacts (extra mujoco)"
     takes_joint_targets = True
     default_ik = "placo"
+    records_poses = True
 
     def __init__(self, params: MujocoParams, robot: RobotDescription, dt: float) -> None:
         super().__init__(params, robot, dt)

@@ -139,6 +139,7 @@ class PybulletPlant(Plant):
     summary = "PyBullet forward dynamics, position-servoed joints, measured COM/CoP/contacts"
     takes_joint_targets = True
     default_ik = "placo"
+    records_poses = True
 
     def __init__(self, params: PybulletParams, robot: RobotDescription, dt: float) -> None:
         super().__init__(params, robot, dt)

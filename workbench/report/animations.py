@@ -6,7 +6,8 @@ A suite's ``[report]`` table asks for them with ``animations``:
   ``rail-zmp`` and one baseline);
 - ``worst = true``: the worst run of every stack (the earliest fall, else the largest goal
   error among the runs that missed, else the slowest to reach);
-- ``plant = "pybullet"``: on this plant only (default: the first plant that records poses).
+- ``plant = "pybullet"``: on this plant only (default: the first installed plant that records
+  poses, :attr:`~workbench.plants.Plant.records_poses`).
 
 A run is rebuilt from the suite file and the ``--set`` overrides that the last bench session
 recorded (``sessions.jsonl``), so it is the same run, simulated again with its poses kept and
@@ -27,7 +28,6 @@ from workbench.report.data import ResultsData, SuiteData
 from workbench.report.render import Figure
 from workbench.suites.suite import RunSpec, expand, load_suite
 
-POSE_PLANTS = ("pybullet", "mujoco")  # the plants that record poses (Plant.keyframes)
 SUFFIXES = (".mp4", ".webp")
 
 
@@ -77,7 +77,10 @@ def choose(suite: SuiteData) -> list[dict[str, Any]]:
         return []
     if not isinstance(spec, Mapping):
         raise ConfigError(f"suite {suite.name}: [report] animations must be a table, not {spec!r}")
-    plants = [p for p in POSE_PLANTS if any(r.get("plant") == p for r in suite.rows)]
+    from workbench.plants import PLANTS
+
+    posed = [name for name in PLANTS.names() if PLANTS.get(name).records_poses]
+    plants = [p for p in posed if any(r.get("plant") == p for r in suite.rows)]
     plant = spec.get("plant", plants[0] if plants else None)
     rows = [r for r in suite.rows if r.get("plant") == plant and r.get("outcome") not in ("error", "invalid")]
     chosen: list[dict[str, Any]] = []

@@ -92,3 +92,16 @@ def test_a_chosen_run_is_simulated_again_and_embedded(tmp_path):
         assert Image.open(files[0]).n_frames == round(1.0 / 0.05) + 1
     assert f"animations/{files[0].name}" in (report / "report.html").read_text()
     assert f"animations/{files[0].name}" in (report / "report.md").read_text()
+
+
+def test_the_plants_that_record_poses_say_so():
+    """records_poses (what the animations choose from) is set exactly where keyframes are kept."""
+    import dataclasses
+
+    from workbench.plants import PLANTS
+
+    for name in PLANTS.names():
+        plant = PLANTS.get(name)
+        keeps = any(f.name == "keyframe_period" for f in dataclasses.fields(plant.Params))
+        assert plant.records_poses == keeps, name
+    assert not PLANTS.get("lipm").records_poses
