@@ -180,6 +180,7 @@ class PybulletPlant(Plant):
         )  # fmt: skip
         self._efforts = [pb.getJointInfo(self.body, j, physicsClientId=cid)[10] for j in self._joints]
         self._kp = [params.position_gain] * n
+        self._zeros = [0.0] * n
         self._kd = [params.velocity_gain] * n
         dyn = pb.getDynamicsInfo(self.body, -1, physicsClientId=cid)
         self._p_trunk_inertial = tuple(map(float, dyn[3]))  # inertial frame origin in the trunk link frame
@@ -197,7 +198,7 @@ class PybulletPlant(Plant):
         self._push_force: tuple[float, float, float] | None = None
         self._push_end = 0.0
         self.t = 0.0
-        self._q_target_prev: np.ndarray | None = None
+        self._q_target_prev: list[float] = []
         self.max_tilt_rad = 0.0
         self.weight_n = float(sum(i.mass for i in self._model.inertias)) * GRAVITY
 
@@ -220,8 +221,7 @@ class PybulletPlant(Plant):
         pb.resetBaseVelocity(self.body, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], physicsClientId=cid)
         for j, q in zip(self._joints, q_joints, strict=True):
             pb.resetJointState(self.body, j, float(q), 0.0, physicsClientId=cid)
-        self._q_target_prev = np.array(q_joints)
-        self._hold = list(map(float, q_joints))
+        self._q_target_prev = list(map(float, q_joints))
         self.t = 0.0
         self.fall = FallStatus()
         self.keyframes = []
@@ -240,12 +240,12 @@ class PybulletPlant(Plant):
         if q_targets is None:
             raise RunError("pybullet plant: needs joint targets (an IK stage such as 'placo')")
         targets = q_targets.tolist()
-        n = len(targets)
         if self.params.feedforward_velocity:
-            velocities = ((q_targets - self._q_target_prev) / self.dt).tolist()
-            self._q_target_prev = np.array(q_targets)
+            dt = self.dt
+            velocities = [(q - q_prev) / dt for q, q_prev in zip(targets, self._q_target_prev, strict=True)]
+            self._q_target_prev = targets
         else:
-            velocities = [0.0] * n
+            velocities = self._zeros
         pb.setJointMotorControlArray(
             self.body, self._joints, pb.POSITION_CONTROL,
             targetPositions=targets, targetVelocities=velocities, forces=self._efforts,
@@ -259,9 +259,10 @@ class PybulletPlant(Plant):
                 )
             else:
                 self._push_force = None
-        t0 = time.perf_counter_ns()
-        pb.stepSimulation(physicsClientId=cid)
-        self.sub_timings_ns["physics"] = time.perf_counter_ns() - t0
+        clock = time.perf_counter_ns
+        t0 = clock()
+        pb.stepSimulation(cid)
+        self.sub_timings_ns["physics"] = clock() - t0
         self.t += self.dt
         if self.params.gui:
             time.sleep(self.dt)
@@ -269,96 +270,93 @@ class PybulletPlant(Plant):
 
     # ------------------------------------------------------------------ observation
     def _observe(self) -> Observation:
+        # Plain floats and positional arguments throughout: this runs every cycle, where
+        # numpy's per-call overhead on 3-vectors and keyword parsing cost more than the maths.
         cid = self.cid
         body = self.body
-        p_inertial, quat = pb.getBasePositionAndOrientation(body, physicsClientId=cid)
-        v_inertial, omega = pb.getBaseVelocity(body, physicsClientId=cid)
+        p_inertial, quat = pb.getBasePositionAndOrientation(body, cid)
+        v_inertial, omega = pb.getBaseVelocity(body, cid)
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = quat_to_matrix(quat)
         # trunk link frame = inertial frame minus R times the inertial offset; its velocity
-        # v_inertial - omega x offset (plain floats, see quat_to_matrix)
+        # v_inertial - omega x offset
         bx, by, bz = self._p_trunk_inertial
-        ox, oy, oz = (
-            r00 * bx + r01 * by + r02 * bz,
-            r10 * bx + r11 * by + r12 * bz,
-            r20 * bx + r21 * by + r22 * bz,
-        )
+        ox = r00 * bx + r01 * by + r02 * bz
+        oy = r10 * bx + r11 * by + r12 * bz
+        oz = r20 * bx + r21 * by + r22 * bz
         wx, wy, wz = omega
         vx = v_inertial[0] - (wy * oz - wz * oy)
         vy = v_inertial[1] - (wz * ox - wx * oz)
         vz = v_inertial[2] - (wx * oy - wy * ox)
         trunk_z = p_inertial[2] - oz
-        states = pb.getJointStates(body, self._joints, physicsClientId=cid)
-        q_joints = np.array([s[0] for s in states])
+        states = pb.getJointStates(body, self._joints, cid)
+        q_list = [s[0] for s in states]
+        q_joints = np.array(q_list)
         dq_joints = np.array([s[1] for s in states])
+        # pinocchio's free flyer: x, y, z, qx, qy, qz, qw; base velocities in the local
+        # frame (R^T times the world ones)
         q, v = self._q, self._v
-        q[0], q[1], q[2] = p_inertial[0] - ox, p_inertial[1] - oy, trunk_z
-        q[3:7] = quat  # pinocchio's free flyer: x, y, z, qx, qy, qz, qw
+        q[0] = p_inertial[0] - ox
+        q[1] = p_inertial[1] - oy
+        q[2] = trunk_z
+        q[3], q[4], q[5], q[6] = quat
         q[self._pin_q_index] = q_joints
-        # base velocities in the local frame (R^T times the world ones)
-        v[0], v[1], v[2] = (
-            r00 * vx + r10 * vy + r20 * vz,
-            r01 * vx + r11 * vy + r21 * vz,
-            r02 * vx + r12 * vy + r22 * vz,
-        )
-        v[3], v[4], v[5] = (
-            r00 * wx + r10 * wy + r20 * wz,
-            r01 * wx + r11 * wy + r21 * wz,
-            r02 * wx + r12 * wy + r22 * wz,
-        )
+        v[0] = r00 * vx + r10 * vy + r20 * vz
+        v[1] = r01 * vx + r11 * vy + r21 * vz
+        v[2] = r02 * vx + r12 * vy + r22 * vz
+        v[3] = r00 * wx + r10 * wy + r20 * wz
+        v[4] = r01 * wx + r11 * wy + r21 * wz
+        v[5] = r02 * wx + r12 * wy + r22 * wz
         v[self._pin_v_index] = dq_joints
         model, data = self._model, self._data
-        com = pin.centerOfMass(model, data, q, v).tolist()
-        vcom = data.vcom[0].tolist()
-        feet = []
-        for frame in self._foot_frames:
-            M = pin.updateFramePlacement(model, data, frame)
-            Rf, pf = M.rotation, M.translation.tolist()
-            feet.append((Pose2(pf[0], pf[1], math.atan2(Rf[1, 0], Rf[0, 0])), pf[2]))
+        cx, cy, cz = pin.centerOfMass(model, data, q, v).tolist()
+        vcx, vcy, vcz = data.vcom[0].tolist()
+        left, right = self._foot_frames
+        (l0, _, _, lx), (l1, _, _, ly), (_, _, _, lz), _ = pin.updateFramePlacement(
+            model, data, left
+        ).homogeneous.tolist()
+        (r0, _, _, rx), (r1, _, _, ry), (_, _, _, rz), _ = pin.updateFramePlacement(
+            model, data, right
+        ).homogeneous.tolist()
         # contacts: CoP and feet in contact; any other link on the floor is a fall
         force = [0.0, 0.0]
         fx = fy = ftot = 0.0
         other = None
-        for c in pb.getContactPoints(bodyA=body, bodyB=self.floor, physicsClientId=cid):
+        foot_links = self._foot_links
+        for c in pb.getContactPoints(body, self.floor, -2, -2, cid):
             fn = c[9]
             if fn <= 0.0:
                 continue
-            foot = self._foot_links.get(c[3])
+            foot = foot_links.get(c[3])
             if foot is None:
                 other = c[3]
                 continue
+            position = c[6]
             force[foot] += fn
-            fx += fn * c[6][0]
-            fy += fn * c[6][1]
+            fx += fn * position[0]
+            fy += fn * position[1]
             ftot += fn
         self.total_normal_force = ftot
-        zmp = (fx / ftot, fy / ftot) if ftot > 0.0 else None
         threshold = self.params.contact_force
+        t = self.t
         obs = Observation(
-            t=self.t,
-            p_world_com=(com[0], com[1], com[2]),
-            v_world_com=(vcom[0], vcom[1], vcom[2]),
-            T_world_left=feet[0][0],
-            T_world_right=feet[1][0],
-            z_left=feet[0][1],
-            z_right=feet[1][1],
-            contact_left=force[0] > threshold,
-            contact_right=force[1] > threshold,
-            p_world_zmp=zmp,
-            q_joints=q_joints,
-            dq_joints=dq_joints,
-        )
+            t, (cx, cy, cz), (vcx, vcy, vcz),
+            Pose2(lx, ly, math.atan2(l1, l0)), Pose2(rx, ry, math.atan2(r1, r0)), lz, rz,
+            force[0] > threshold, force[1] > threshold,
+            (fx / ftot, fy / ftot) if ftot > 0.0 else None,
+            q_joints, dq_joints,
+        )  # fmt: skip
         tilt = math.acos(min(1.0, max(-1.0, r22)))
         if tilt > self.max_tilt_rad:
             self.max_tilt_rad = tilt
         if not self.fall.fell:
             if trunk_z < self.params.min_trunk_height:
-                self._fall(self.t, "trunk_low")
+                self._fall(t, "trunk_low")
             elif tilt > self._max_tilt:
-                self._fall(self.t, "trunk_tilted")
+                self._fall(t, "trunk_tilted")
             elif other is not None:
-                self._fall(self.t, f"link_on_ground:{self._link_names.get(other, other)}")
-        if self.t >= self._next_keyframe - 1e-9:
-            self.keyframes.append((self.t, tuple(p_inertial), tuple(quat), tuple(q_joints.tolist())))
+                self._fall(t, f"link_on_ground:{self._link_names.get(other, other)}")
+        if t >= self._next_keyframe - 1e-9:
+            self.keyframes.append((t, tuple(p_inertial), tuple(quat), tuple(q_list)))
             self._next_keyframe += self.params.keyframe_period
         return obs
 
