@@ -41,7 +41,7 @@ from controllers.base import IkStage
 from controllers.ik.common import IkModelError, IkTaskParams
 from controllers.params import param
 from controllers.registry import IK_STAGES
-from controllers.types import Command, Observation, Pose2, mid_pose
+from controllers.types import Command, Observation, Phase, Pose2, wrap_angle
 from robots import RobotDescription
 
 
@@ -94,6 +94,7 @@ class WholeBodyKinematics:
         if sorted(names) != sorted(robot.joint_names):
             raise IkModelError(f"URDF joints {names} differ from the description's {list(robot.joint_names)}")
         self._q_index = np.array([self.model.get_joint_offset(n) for n in robot.joint_names])  # into q
+        self._state = self.model.state  # a live reference to the robot's state, cheaper than the attribute
         left_frame, right_frame = robot.foot_frames
         solver = placo.KinematicsSolver(self.model)
         solver.dt = dt
@@ -143,7 +144,8 @@ class WholeBodyKinematics:
         p = self._p_com
         p[0], p[1], p[2] = com_xy[0], com_xy[1], self.description.com_height
         self.com_task.target_world = p
-        self.trunk_task.R_world_frame = yaw_rotation(mid_pose(T_world_left, T_world_right).yaw, self._R_trunk)
+        yaw = T_world_right.yaw + 0.5 * wrap_angle(T_world_left.yaw - T_world_right.yaw)  # mid_pose's
+        self.trunk_task.R_world_frame = yaw_rotation(yaw, self._R_trunk)
 
     def iterate(self) -> bool:
         """One QP step from the current configuration; False when the QP failed."""
@@ -215,12 +217,20 @@ class WholeBodyKinematics:
     @property
     def q_joints(self) -> np.ndarray:
         """Joint positions [rad] in the description's ``joint_names`` order."""
-        return self.model.state.q[self._q_index]
+        return self._state.q[self._q_index]
 
     @property
     def T_world_trunk(self) -> np.ndarray:
         """4x4 pose of the trunk frame."""
         return self.model.get_T_world_frame(self.description.trunk_frame)
+
+
+# (left, right) weighed as support feet, per phase
+_SUPPORTS = {
+    Phase.DOUBLE: (True, True),
+    Phase.LEFT_SUPPORT: (True, False),
+    Phase.RIGHT_SUPPORT: (False, True),
+}
 
 
 @IK_STAGES.register("placo")
@@ -244,11 +254,7 @@ class PlacoIk(IkStage):
 
     def solve(self, command: Command, obs: Observation) -> np.ndarray | None:
         kin = self.kinematics
-        support = command.phase.support
-        if support is None:
-            kin.set_support(True, True)
-        else:
-            kin.set_support(support.value == 0, support.value == 1)
+        kin.set_support(*_SUPPORTS[command.phase])
         com = command.p_world_com
         kin.set_targets(
             command.T_world_left, command.z_left, command.T_world_right, command.z_right, (com[0], com[1])

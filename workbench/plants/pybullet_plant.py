@@ -193,6 +193,15 @@ class PybulletPlant(Plant):
         )
         self._q = pin.neutral(self._model)
         self._v = np.zeros(self._model.nv)
+        # the joints fill q and v after the base, in joint_names order (mighty): q and v are
+        # then built in one go each
+        n = len(robot.joint_names)
+        self._pin_joints_last = (
+            self._model.nq == 7 + n
+            and self._pin_q_index.tolist() == list(range(7, 7 + n))
+            and self._pin_v_index.tolist() == list(range(6, 6 + n))
+        )
+        self._vcom = self._data.vcom  # a live view of data.vcom, cheaper than the attribute
         self._kinematics: WholeBodyKinematics | None = None
         self.sub_timings_ns = {"physics": 0}
         self._push_force: tuple[float, float, float] | None = None
@@ -290,26 +299,33 @@ class PybulletPlant(Plant):
         trunk_z = p_inertial[2] - oz
         states = pb.getJointStates(body, self._joints, cid)
         q_list = [s[0] for s in states]
-        q_joints = np.array(q_list)
-        dq_joints = np.array([s[1] for s in states])
         # pinocchio's free flyer: x, y, z, qx, qy, qz, qw; base velocities in the local
         # frame (R^T times the world ones)
-        q, v = self._q, self._v
-        q[0] = p_inertial[0] - ox
-        q[1] = p_inertial[1] - oy
-        q[2] = trunk_z
-        q[3], q[4], q[5], q[6] = quat
-        q[self._pin_q_index] = q_joints
-        v[0] = r00 * vx + r10 * vy + r20 * vz
-        v[1] = r01 * vx + r11 * vy + r21 * vz
-        v[2] = r02 * vx + r12 * vy + r22 * vz
-        v[3] = r00 * wx + r10 * wy + r20 * wz
-        v[4] = r01 * wx + r11 * wy + r21 * wz
-        v[5] = r02 * wx + r12 * wy + r22 * wz
-        v[self._pin_v_index] = dq_joints
+        x, y = p_inertial[0] - ox, p_inertial[1] - oy
+        v_base = (
+            r00 * vx + r10 * vy + r20 * vz,
+            r01 * vx + r11 * vy + r21 * vz,
+            r02 * vx + r12 * vy + r22 * vz,
+            r00 * wx + r10 * wy + r20 * wz,
+            r01 * wx + r11 * wy + r21 * wz,
+            r02 * wx + r12 * wy + r22 * wz,
+        )
+        if self._pin_joints_last:  # one array each, the joints' a view of it
+            q = np.array((x, y, trunk_z, *quat, *q_list))
+            v = np.array((*v_base, *[s[1] for s in states]))
+            q_joints, dq_joints = q[7:], v[6:]
+        else:
+            q, v = self._q, self._v
+            q_joints = np.array(q_list)
+            dq_joints = np.array([s[1] for s in states])
+            q[0], q[1], q[2] = x, y, trunk_z
+            q[3], q[4], q[5], q[6] = quat
+            q[self._pin_q_index] = q_joints
+            v[:6] = v_base
+            v[self._pin_v_index] = dq_joints
         model, data = self._model, self._data
         cx, cy, cz = pin.centerOfMass(model, data, q, v).tolist()
-        vcx, vcy, vcz = data.vcom[0].tolist()
+        vcx, vcy, vcz = self._vcom[0].tolist()
         left, right = self._foot_frames
         (l0, _, _, lx), (l1, _, _, ly), (_, _, _, lz), _ = pin.updateFramePlacement(
             model, data, left
