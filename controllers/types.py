@@ -111,7 +111,9 @@ class Observation:
     contact_left: bool
     contact_right: bool
     p_world_zmp: tuple[float, float] | None = None  # [m] measured ZMP / CoP
-    q_joints: np.ndarray | None = None  # [rad] joint positions, where the plant has them
+    # [rad] joint positions, where the plant has them; possibly a view of the simulator's state,
+    # valid until the plant's next step
+    q_joints: np.ndarray | None = None
     dq_joints: np.ndarray | None = None  # [rad/s]
 
     def foot(self, foot: Foot) -> Pose2:

@@ -131,6 +131,13 @@ def mjcf_from_urdf(robot: RobotDescription, params: MujocoParams, fixed_base: bo
     return ET.tostring(root, encoding="unicode")
 
 
+def _index(indices: list[int]) -> slice | np.ndarray:
+    """A slice where ``indices`` are contiguous and ascending (indexing then gives a view), else the array."""
+    if indices == list(range(indices[0], indices[0] + len(indices))):
+        return slice(indices[0], indices[0] + len(indices))
+    return np.array(indices)
+
+
 @PLANTS.register("mujoco")
 class MujocoPlant(Plant):
     """The robot's URDF in MuJoCo: position-servoed joints, measured COM, CoP and contacts."""
@@ -151,15 +158,22 @@ class MujocoPlant(Plant):
         self._root = model.body("trunk").id if robot.trunk_frame == "trunk" else 1
         self._floor = model.geom("floor").id
         joints = [model.joint(name) for name in robot.joint_names]
-        self._qpos = np.array([j.qposadr[0] for j in joints])
-        self._qvel = np.array([j.dofadr[0] for j in joints])
+        self._qpos = _index([int(j.qposadr[0]) for j in joints])
+        self._qvel = _index([int(j.dofadr[0]) for j in joints])
         n = len(joints)
         self._ctrl_pos = np.arange(0, 2 * n, 2)
         self._ctrl_vel = np.arange(1, 2 * n, 2)
+        # views of the simulator's arrays, read and written in place every cycle
+        data = self.data
+        self._ctrl_q = data.ctrl[0 : 2 * n : 2]
+        self._ctrl_dq = data.ctrl[1 : 2 * n : 2]
+        self._dq_target = np.zeros(n)
+        self._xpos, self._xmat, self._qpos_all, self._qvel_all = data.xpos, data.xmat, data.qpos, data.qvel
+        self._subtree_com, self._subtree_linvel = data.subtree_com, data.subtree_linvel
         self._feet = [model.body(name).id for name in robot.foot_frames]
         # the bodies carrying the soles: the parents of the sole-frame bodies
         self._foot_bodies = {int(model.body_parentid[b]): side for side, b in enumerate(self._feet)}
-        self._geom_body = model.geom_bodyid.copy()
+        self._geom_body = model.geom_bodyid.tolist()
         self._body_names = {b: model.body(b).name for b in range(model.nbody)}
         self._p_trunk_inertial = model.body_ipos[self._root].copy()  # inertial frame in the trunk frame
         self._max_tilt = params.max_trunk_tilt
@@ -170,7 +184,7 @@ class MujocoPlant(Plant):
         self._pushing = False
         self.t = 0.0
         self.max_tilt_rad = 0.0
-        self._q_target_prev: np.ndarray | None = None
+        self._q_target_prev = np.zeros(n)
         self.weight_n = float(np.sum(model.body_mass)) * GRAVITY
 
     # ------------------------------------------------------------------ reset
@@ -194,7 +208,7 @@ class MujocoPlant(Plant):
         data.ctrl[self._ctrl_pos] = q_joints
         data.ctrl[self._ctrl_vel] = 0.0
         mujoco.mj_forward(model, data)
-        self._q_target_prev = q_joints.copy()
+        self._q_target_prev[:] = q_joints
         self.t = 0.0
         self.fall = FallStatus()
         self.keyframes = []
@@ -202,7 +216,9 @@ class MujocoPlant(Plant):
         data.xfrc_applied[:] = 0.0
         self.max_tilt_rad = 0.0
         self._next_keyframe = 0.0
-        return self._observe()
+        contacts = self._contacts()
+        mujoco.mj_step1(model, data)
+        return self._observe(contacts)
 
     # ------------------------------------------------------------------ stepping
     def push(self, impulse: tuple[float, float], duration: float) -> None:
@@ -211,76 +227,101 @@ class MujocoPlant(Plant):
         self._push_end = self.t + duration
 
     def step(self, command: Command, q_targets: np.ndarray | None) -> Observation:
+        """One ``mj_step``, split: its second half (actuation, constraints, integration) now, and
+        the first half of the next one (kinematics, COM, collisions) once the contacts of this
+        one are read, so that the observation reads the kinematics of the new state computed
+        once. Both halves count as physics."""
         if q_targets is None:
             raise RunError("mujoco plant: needs joint targets (an IK stage such as 'placo')")
         model, data = self.model, self.data
-        data.ctrl[self._ctrl_pos] = q_targets
+        self._ctrl_q[:] = q_targets
         if self.params.feedforward_velocity:
-            data.ctrl[self._ctrl_vel] = (q_targets - self._q_target_prev) / self.dt
-            self._q_target_prev = np.array(q_targets)
+            previous = self._q_target_prev
+            np.divide(np.subtract(q_targets, previous, out=self._dq_target), self.dt, out=self._ctrl_dq)
+            previous[:] = q_targets
         if self._pushing and self.t >= self._push_end - 1e-12:
             data.xfrc_applied[self._root] = 0.0
             self._pushing = False
-        t0 = time.perf_counter_ns()
-        mujoco.mj_step(model, data)
-        self.sub_timings_ns["physics"] = time.perf_counter_ns() - t0
+        clock = time.perf_counter_ns
+        t0 = clock()
+        mujoco.mj_step2(model, data)
+        t1 = clock()
+        contacts = self._contacts()
+        t2 = clock()
+        mujoco.mj_step1(model, data)
+        self.sub_timings_ns["physics"] = (t1 - t0) + (clock() - t2)
         self.t += self.dt
-        return self._observe()
+        return self._observe(contacts)
 
     # ------------------------------------------------------------------ observation
-    def _observe(self) -> Observation:
+    def _contacts(self) -> tuple[float, float, float, float | None, int | None]:
+        """Normal force on each foot, CoP (None without contact), a body other than the feet on the floor.
+
+        From the contacts of the last step, with its forces (before the next step's
+        collision detection replaces them).
+        """
         model, data = self.model, self.data
-        # positions after the step: the kinematics and COM at the new state
-        mujoco.mj_kinematics(model, data)
-        mujoco.mj_comPos(model, data)
-        mujoco.mj_comVel(model, data)
-        mujoco.mj_subtreeVel(model, data)
-        root = self._root
-        com = tuple(data.subtree_com[root].tolist())
-        vcom = tuple(data.subtree_linvel[root].tolist())
-        feet = []
-        for body in self._feet:
-            px, py, pz = data.xpos[body].tolist()
-            m = data.xmat[body]
-            feet.append((Pose2(px, py, math.atan2(m[3], m[0])), pz))
-        # contacts (those of the last step, with its forces): CoP and feet in contact
         force = [0.0, 0.0]
         fx = fy = ftot = 0.0
         other = None
-        f6 = self._force
-        floor, geom_body, foot_bodies = self._floor, self._geom_body, self._foot_bodies
-        for i in range(data.ncon):
-            c = data.contact[i]
-            if c.geom1 == floor:
-                body = geom_body[c.geom2]
-            elif c.geom2 == floor:
-                body = geom_body[c.geom1]
-            else:
-                continue
-            mujoco.mj_contactForce(model, data, i, f6)
-            fn = float(f6[0])
-            if fn <= 0.0:
-                continue
-            foot = foot_bodies.get(int(body))
-            if foot is None:
-                other = int(body)
-                continue
-            px, py, _ = c.pos.tolist()
-            force[foot] += fn
-            fx += fn * px
-            fy += fn * py
-            ftot += fn
+        ncon = data.ncon
+        if ncon:
+            f6 = self._force
+            floor, geom_body, foot_bodies = self._floor, self._geom_body, self._foot_bodies
+            contact = data.contact
+            geom1, geom2, positions = contact.geom1.tolist(), contact.geom2.tolist(), contact.pos.tolist()
+            contact_force = mujoco.mj_contactForce
+            for i in range(ncon):
+                g1, g2 = geom1[i], geom2[i]
+                if g1 == floor:
+                    body = geom_body[g2]
+                elif g2 == floor:
+                    body = geom_body[g1]
+                else:
+                    continue
+                contact_force(model, data, i, f6)
+                fn = float(f6[0])
+                if fn <= 0.0:
+                    continue
+                foot = foot_bodies.get(body)
+                if foot is None:
+                    other = body
+                    continue
+                position = positions[i]
+                force[foot] += fn
+                fx += fn * position[0]
+                fy += fn * position[1]
+                ftot += fn
         self.total_normal_force = ftot
-        zmp = (fx / ftot, fy / ftot) if ftot > 0.0 else None
+        return force[0], force[1], (fx / ftot, fy / ftot) if ftot > 0.0 else None, other
+
+    def _observe(self, contacts: tuple) -> Observation:
+        """The observation of the state after the step, its kinematics computed (``mj_step1``).
+
+        ``q_joints`` and ``dq_joints`` are views of ``data.qpos`` and ``data.qvel`` where the
+        joints are contiguous in them: valid until the next step.
+        """
+        model, data = self.model, self.data
+        mujoco.mj_subtreeVel(model, data)
+        root = self._root
+        com = tuple(self._subtree_com[root].tolist())
+        vcom = tuple(self._subtree_linvel[root].tolist())
+        xpos, xmat = self._xpos, self._xmat
+        left, right = self._feet
+        lx, ly, lz = xpos[left].tolist()
+        l0, _, _, l1 = xmat[left][:4].tolist()
+        rx, ry, rz = xpos[right].tolist()
+        r0, _, _, r1 = xmat[right][:4].tolist()
+        force_left, force_right, zmp, other = contacts
         threshold = self.params.contact_force
-        q_joints = data.qpos[self._qpos].copy()
-        dq_joints = data.qvel[self._qvel].copy()
+        q_joints = self._qpos_all[self._qpos]
+        dq_joints = self._qvel_all[self._qvel]
         obs = Observation(
-            self.t, com, vcom, feet[0][0], feet[1][0], feet[0][1], feet[1][1],
-            force[0] > threshold, force[1] > threshold, zmp, q_joints, dq_joints,
+            self.t, com, vcom, Pose2(lx, ly, math.atan2(l1, l0)), Pose2(rx, ry, math.atan2(r1, r0)), lz, rz,
+            force_left > threshold, force_right > threshold, zmp, q_joints, dq_joints,
         )  # fmt: skip
-        trunk_z = float(data.xpos[root][2])
-        tilt = math.acos(min(1.0, max(-1.0, float(data.xmat[root][8]))))
+        trunk_z = xpos[root][2]
+        tilt = math.acos(min(1.0, max(-1.0, xmat[root][8])))
         if tilt > self.max_tilt_rad:
             self.max_tilt_rad = tilt
         if not self.fall.fell:
