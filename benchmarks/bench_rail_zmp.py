@@ -1,11 +1,11 @@
 """Compute per cycle of the paper's controller (`rail-zmp`) on the three paper scenarios.
 
 Prints, per stage, the median and p99 over every cycle of the three runs (lipm plant by
-default; on pybullet also the physics step and the control cycle without it), the footstep
-stage's cost on a cache miss (a full search, as after every goal change or touchdown), and
-each run's real-time factor.
+default; on pybullet and mujoco also the physics step, the control cycle without it and
+the ratio of their medians), the footstep stage's cost on a cache miss (a full search, as
+after every goal change or touchdown), and each run's real-time factor.
 
-    python benchmarks/bench_rail_zmp.py [--repeat N] [--plant lipm|pybullet]
+    python benchmarks/bench_rail_zmp.py [--repeat N] [--plant lipm|pybullet|mujoco]
 """
 
 from __future__ import annotations
@@ -64,6 +64,9 @@ def main() -> None:
     )  # fmt: skip
     for stage in (s for s in stages if s in per_stage):
         print(f"  {stage:13s} {_stats(np.concatenate(per_stage[stage]))}")
+    if "physics" in per_stage:
+        control, physics = (np.median(np.concatenate(per_stage[s])) for s in ("control", "physics"))
+        print(f"  control / physics (medians, the same runs): {control / physics:.2f}x")
     rail = VirtualRail(VirtualRailParams(), config.robot, config.dt)
     cold = []
     for goal, left, right in cold_inputs:

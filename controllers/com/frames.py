@@ -32,6 +32,23 @@ from controllers.base import PlacedFeet
 from controllers.types import Foot, Observation, Pose2, wrap_angle
 
 BOTH_FEET = (Foot.LEFT, Foot.RIGHT)
+STANCE_FEET = {None: BOTH_FEET, Foot.LEFT: (Foot.RIGHT,), Foot.RIGHT: (Foot.LEFT,)}  # by swing foot
+
+
+def _apply(maps: list, x: float, y: float) -> tuple[float, float]:
+    """The point (x, y) moved by each map of :meth:`TwoWorlds._maps`, the mean of the results."""
+    ox = oy = 0.0
+    for m in maps:
+        if m is None:
+            ox += x
+            oy += y
+            continue
+        mx, my, px, py, c, s = m
+        lx, ly = x - mx, y - my
+        ox += px + c * lx - s * ly
+        oy += py + s * lx + c * ly
+    k = 1.0 / len(maps)
+    return ox * k, oy * k
 
 
 def moved(pose: Pose2, source: Pose2, dest: Pose2) -> Pose2:
@@ -78,41 +95,46 @@ class TwoWorlds:
         (:attr:`stance_feet`) maps the point from its measured pose to its placed pose; the
         result is the mean over those feet.
         """
-        ox = oy = 0.0
-        feet = self.stance_feet
+        return _apply(self._maps(obs), x, y)
+
+    def _maps(self, obs: Observation) -> list[tuple[float, float, float, float, float, float] | None]:
+        """Each stance foot's map: measured and placed position, cosine and sine of the turn.
+
+        None for a foot whose measured pose is its placed pose (``lipm``): the identity.
+        """
         placed_feet = self.placed
-        for foot in feet:
-            meas, placed = obs.foot(foot), placed_feet[foot]
+        maps = []
+        for foot in self.stance_feet:
+            meas, placed = obs.T_world_left if foot is Foot.LEFT else obs.T_world_right, placed_feet[foot]
             if meas == placed:  # exact where the plant puts the feet where commanded (lipm)
-                ox += x
-                oy += y
+                maps.append(None)
                 continue
             dyaw = placed.yaw - meas.yaw
-            c, s = math.cos(dyaw), math.sin(dyaw)
-            lx, ly = x - meas.x, y - meas.y
-            ox += placed.x + c * lx - s * ly
-            oy += placed.y + s * lx + c * ly
-        k = 1.0 / len(feet)
-        return ox * k, oy * k
+            maps.append((meas.x, meas.y, placed.x, placed.y, math.cos(dyaw), math.sin(dyaw)))
+        return maps
 
     def measured_state(self, obs: Observation, swing: Foot | None) -> MeasuredState:
         """The measured COM state and CoP in the IK's world, ``swing`` (if any) in the air.
 
         The returned object is reused by the next call.
         """
-        self.stance_feet = (swing.other,) if swing is not None else BOTH_FEET
-        px, py = self.to_commanded(obs, obs.p_world_com[0], obs.p_world_com[1])
-        vx, vy = obs.v_world_com[0], obs.v_world_com[1]
+        self.stance_feet = feet = STANCE_FEET[swing]
+        maps = self._maps(obs)
+        com, vel = obs.p_world_com, obs.v_world_com
+        px, py = _apply(maps, com[0], com[1])
+        vx, vy = vel[0], vel[1]
         dyaw = 0.0
-        for foot in self.stance_feet:
-            dyaw += wrap_angle(self.placed[foot].yaw - obs.foot(foot).yaw)
-        dyaw /= len(self.stance_feet)
+        placed_feet = self.placed
+        for foot in feet:
+            meas = obs.T_world_left if foot is Foot.LEFT else obs.T_world_right
+            dyaw += wrap_angle(placed_feet[foot].yaw - meas.yaw)
+        dyaw /= len(feet)
         c, s = math.cos(dyaw), math.sin(dyaw)
         m = self._measured
-        m.p_world_com = (px, py, obs.p_world_com[2])
-        m.v_world_com = (c * vx - s * vy, s * vx + c * vy, obs.v_world_com[2])
+        m.p_world_com = (px, py, com[2])
+        m.v_world_com = (c * vx - s * vy, s * vx + c * vy, vel[2])
         zmp = obs.p_world_zmp
-        m.p_world_zmp = None if zmp is None else self.to_commanded(obs, zmp[0], zmp[1])
+        m.p_world_zmp = None if zmp is None else _apply(maps, zmp[0], zmp[1])
         return m
 
     def to_measured(self, obs: Observation, point: tuple[float, float]) -> tuple[float, float]:
@@ -122,8 +144,9 @@ class TwoWorlds:
         feet's rotations (a rotation scaled by the cosine of half their difference), so the
         inverse is exact. Uses the stance feet of the last :meth:`measured_state`.
         """
-        bx, by = self.to_commanded(obs, 0.0, 0.0)
-        ax, ay = self.to_commanded(obs, 1.0, 0.0)
+        maps = self._maps(obs)
+        bx, by = _apply(maps, 0.0, 0.0)
+        ax, ay = _apply(maps, 1.0, 0.0)
         a, c = ax - bx, ay - by  # first column of A = (a, c); A = [[a, -c], [c, a]]
         det = a * a + c * c
         if det < 1e-12:  # the stance feet turned by opposite half turns: no inverse

@@ -37,10 +37,10 @@ from abc import abstractmethod
 from dataclasses import dataclass
 
 from controllers.base import PlacedFeet, Stage
-from controllers.com.frames import TwoWorlds
+from controllers.com.frames import STANCE_FEET, TwoWorlds
 from controllers.params import ParameterError, param
 from controllers.stabilizer.momentum import LegMomentum
-from controllers.types import Command, ComState, Foot, Observation, mid_pose
+from controllers.types import Command, ComState, Foot, Observation, wrap_angle
 from robots import RobotDescription
 
 
@@ -113,8 +113,9 @@ class Stabilizer(Stage):
 
     def planning_state(self, obs: Observation) -> ComState:
         """The COM state the locomotion stage plans from this cycle (IK's world)."""
-        self.worlds.stance_feet = (self._swing.other,) if self._swing is not None else (Foot.LEFT, Foot.RIGHT)
-        self._momentum_offset(obs)
+        self.worlds.stance_feet = STANCE_FEET[self._swing]
+        if self._momentum is not None:
+            self._momentum_offset(obs)
         state = self.plan_from(obs)
         if self.offset != (0.0, 0.0):
             state = ComState(state.x, state.y, state.vx, state.vy, state.measured, self.offset)
@@ -158,7 +159,8 @@ class Stabilizer(Stage):
         if obs.q_joints is None or obs.dq_joints is None:
             raise ParameterError("stabilizer.momentum_gain > 0 needs a plant that measures the joint states")
         momentum.update(obs.q_joints, obs.dq_joints)
-        ox, oy = momentum.offset(mid_pose(obs.T_world_left, obs.T_world_right).yaw)
+        left, right = obs.T_world_left, obs.T_world_right
+        ox, oy = momentum.offset(right.yaw + 0.5 * wrap_angle(left.yaw - right.yaw))  # mid_pose's yaw
         k, limit = self.params.momentum_gain, self.params.momentum_limit
         ox, oy = k * ox, k * oy
         self.offset = (

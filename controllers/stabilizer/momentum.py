@@ -66,8 +66,8 @@ class LegMomentum:
         q, v = self._q, self._v
         q[self._q_index] = q_joints
         v[self._v_index] = dq_joints
-        h = self._pin.computeCentroidalMomentum(self._model, self._data, q, v).angular
-        self.fold(float(h[0]), float(h[1]))
+        Lx, Ly, _ = self._pin.computeCentroidalMomentum(self._model, self._data, q, v).angular.tolist()
+        self.fold(Lx, Ly)
 
     def fold(self, Lx: float, Ly: float) -> None:
         """Fold in one cycle's legs' angular momentum in the trunk's upright frame [kg m^2/s]."""
