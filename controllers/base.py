@@ -89,6 +89,15 @@ class PlacedFeet:
 class FootstepStage(Stage):
     """Discrete stage: which foot steps next, and where."""
 
+    @property
+    def reads_com_state(self) -> bool:
+        """Whether :meth:`plan` reads the view's capture point and swing-foot state.
+
+        When it does not, the COM stage it is composed with leaves them out of the view
+        (they cost a few mappings a cycle). Default: it does.
+        """
+        return True
+
     @abstractmethod
     def plan(self, obs: Observation, goal: Pose2, view: SteppingView) -> FootstepPlan:
         """Decide the next footstep.
@@ -121,8 +130,11 @@ class ComStage(Stage):
         """Command for this cycle, given the footstep plan and the COM state to plan from (None: measured)."""
 
     @abstractmethod
-    def view(self, com: ComState | None) -> SteppingView:
-        """What the footstep stage reads this cycle, before :meth:`step` (``com``: the planning state)."""
+    def view(self, com: ComState | None, state: bool = True) -> SteppingView:
+        """What the footstep stage reads this cycle, before :meth:`step` (``com``: the planning state).
+
+        ``state``: with the capture point and the swing-foot state (else left at their defaults).
+        """
 
 
 class LocomotionStage(Stage):
@@ -142,6 +154,7 @@ class ComposedLocomotion(LocomotionStage):
         self.com = com
         com.lookahead = footstep
         self.name = name
+        self._view_state = footstep.reads_com_state
         self.sub_timings_ns = {"footstep": 0, "com": 0}
 
     def reset(self, obs: Observation) -> None:
@@ -153,7 +166,7 @@ class ComposedLocomotion(LocomotionStage):
             com = ComState.measured_from(obs)
         clock = time.perf_counter_ns
         t0 = clock()
-        plan = self.footstep.plan(obs, goal, self.com.view(com))
+        plan = self.footstep.plan(obs, goal, self.com.view(com, self._view_state))
         t1 = clock()
         command = self.com.step(obs, plan, com)
         t2 = clock()

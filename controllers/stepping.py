@@ -191,9 +191,16 @@ class Stepping:
         """The foot in the air."""
         return self.foot if self.mode == SWING else None
 
-    def view(self, reference: ComState | None, zeta: float, latched: Foot | None) -> SteppingView:
-        """What the footstep stage reads: latched foot, time left, capture point, swing state (measured)."""
+    def view(
+        self, reference: ComState | None, zeta: float, latched: Foot | None, state: bool = True
+    ) -> SteppingView:
+        """What the footstep stage reads: latched foot, time left, capture point, swing state (measured).
+
+        ``state``: with the capture point and the swing state (else the footstep stage reads neither).
+        """
         view = SteppingView(latched, self.time_left)
+        if not state:
+            return view
         if reference is not None:
             view.capture_point = self.worlds.point_to_measured(reference.capture_point(zeta))
         if self.mode == SWING:
@@ -297,10 +304,10 @@ class SteppingComStage(ComStage):
     def reset(self, obs: Observation) -> None:
         self.stepping.reset(obs)
 
-    def view(self, com: ComState | None) -> SteppingView:
+    def view(self, com: ComState | None, state: bool = True) -> SteppingView:
         s = self.stepping
         latched = (s.foot if s.mode != STAND else None) if self.latch_at_start else s.swing_latched
-        return s.view(com, self.zeta, latched)
+        return s.view(com, self.zeta, latched, state)
 
     def stats(self) -> dict[str, Any]:
         return self.stepping.stats()

@@ -321,8 +321,9 @@ def touchdown_capture_point(obs: Any, landed: Any, sole: Any, zeta: float) -> tu
 
 def _at_goal(obs: Any, goal: Pose2) -> bool:
     """Whether the mid-feet frame is within the reach tolerance of ``goal``."""
-    body = obs.T_world_body
-    return (
-        math.hypot(body.x - goal.x, body.y - goal.y) <= REACH_TOLERANCE_M
-        and abs(math.degrees(wrap_angle(body.yaw - goal.yaw))) <= REACH_TOLERANCE_DEG
-    )
+    left, right = obs.T_world_left, obs.T_world_right  # obs.T_world_body, without the pose
+    x, y = 0.5 * (left.x + right.x), 0.5 * (left.y + right.y)
+    if math.hypot(x - goal.x, y - goal.y) > REACH_TOLERANCE_M:
+        return False
+    yaw = right.yaw + 0.5 * wrap_angle(left.yaw - right.yaw)
+    return abs(math.degrees(wrap_angle(yaw - goal.yaw))) <= REACH_TOLERANCE_DEG

@@ -442,6 +442,11 @@ class VirtualRail(FootstepStage):
             if dist > self.params.stance_deadband or dyaw > self._deadband_yaw:
                 self._anchor[foot] = pose
 
+    @property
+    def reads_com_state(self) -> bool:
+        """Only the time-aware region reads the COM stage's capture point and swing state."""
+        return self.params.time_aware
+
     def plan(self, obs: Observation, goal: Pose2, view: SteppingView) -> FootstepPlan:
         swing_latched, time_to_touchdown = view.swing_latched, view.time_to_touchdown
         self._update_anchors(obs, swing_latched)
