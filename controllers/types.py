@@ -113,6 +113,11 @@ class Observation:
     p_world_zmp: tuple[float, float] | None = None  # [m] measured ZMP / CoP
     q_joints: np.ndarray | None = None  # [rad] joint positions, where the plant has them
     dq_joints: np.ndarray | None = None  # [rad/s]
+    # per-foot normal force [N] and centre of pressure [m], where the plant measures contacts
+    f_left: float = 0.0
+    f_right: float = 0.0
+    p_world_cop_left: tuple[float, float] | None = None
+    p_world_cop_right: tuple[float, float] | None = None
 
     def foot(self, foot: Foot) -> Pose2:
         """Planar pose of ``foot``."""
@@ -121,6 +126,12 @@ class Observation:
     def in_contact(self, foot: Foot) -> bool:
         """Whether ``foot`` touches the ground."""
         return self.contact_left if foot is Foot.LEFT else self.contact_right
+
+    def foot_cop(self, foot: Foot) -> tuple[float, tuple[float, float] | None]:
+        """Normal force [N] and centre of pressure [m] of ``foot`` (0 and None when unmeasured)."""
+        if foot is Foot.LEFT:
+            return self.f_left, self.p_world_cop_left
+        return self.f_right, self.p_world_cop_right
 
     @property
     def T_world_body(self) -> Pose2:
@@ -209,6 +220,9 @@ class Command:
     T_world_target: Pose2 | None = None  # current footstep target
     time_to_touchdown: float | None = None  # [s]
     touchdown: bool = False  # the swing foot lands at the end of this cycle
+    # [rad] (roll, pitch) of each sole about its own axes, set by the stabilizer's foot damping
+    tilt_left: tuple[float, float] = (0.0, 0.0)
+    tilt_right: tuple[float, float] = (0.0, 0.0)
     extras: dict[str, float] = field(default_factory=dict)  # stage-specific figures to trace
 
     def foot(self, foot: Foot) -> Pose2:

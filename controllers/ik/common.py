@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from controllers.params import ParameterError, param
+from controllers.types import Pose2
 
 
 class IkModelError(ParameterError):
@@ -26,3 +30,24 @@ class IkTaskParams:
     reset_tolerance: float = param(
         1e-6, "m", "reset stops when the COM and feet errors are below this", gt=0.0
     )
+
+
+def tilted(pose: Pose2, z: float, tilt: tuple[float, float], out: np.ndarray) -> np.ndarray:
+    """Write into ``out`` the 4x4 pose of a sole at ``pose``, height ``z``, tilted by (roll, pitch) [rad].
+
+    The rotation is ``Rz(yaw) Ry(pitch) Rx(roll)``, the tilt about the sole's own axes (the
+    stabilizer's foot damping); untilted, the entries are those of a yaw rotation exactly.
+    """
+    c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+    roll, pitch = tilt
+    if roll == 0.0 and pitch == 0.0:
+        out[0, 0], out[0, 1], out[0, 2] = c, -s, 0.0
+        out[1, 0], out[1, 1], out[1, 2] = s, c, 0.0
+        out[2, 0], out[2, 1], out[2, 2] = 0.0, 0.0, 1.0
+    else:
+        cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+        out[0, 0], out[0, 1], out[0, 2] = c * cp, c * sp * sr - s * cr, c * sp * cr + s * sr
+        out[1, 0], out[1, 1], out[1, 2] = s * cp, s * sp * sr + c * cr, s * sp * cr - c * sr
+        out[2, 0], out[2, 1], out[2, 2] = -sp, cp * sr, cp * cr
+    out[0, 3], out[1, 3], out[2, 3] = pose.x, pose.y, z
+    return out

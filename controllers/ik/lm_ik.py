@@ -75,7 +75,7 @@ import pinocchio as pin
 from scipy.linalg import lapack
 
 from controllers.base import IkStage
-from controllers.ik.common import IkModelError, IkTaskParams
+from controllers.ik.common import IkModelError, IkTaskParams, tilted
 from controllers.params import param
 from controllers.registry import IK_STAGES
 from controllers.types import Command, Observation, Pose2, mid_pose
@@ -193,14 +193,15 @@ class LmKinematics:
         T_world_right: Pose2,
         z_right: float,
         com_xy: tuple[float, float],
+        tilt_left: tuple[float, float] = (0.0, 0.0),
+        tilt_right: tuple[float, float] = (0.0, 0.0),
     ) -> None:
-        """Feet, COM and trunk targets (the trunk upright, yawed as the mid-feet frame)."""
-        for T, pose, z in (
-            (self.T_world_left_target, T_world_left, z_left),
-            (self.T_world_right_target, T_world_right, z_right),
-        ):
-            _yaw_matrix(pose.yaw, T)
-            T[0, 3], T[1, 3], T[2, 3] = pose.x, pose.y, z
+        """Feet, COM and trunk targets (the trunk upright, yawed as the mid-feet frame).
+
+        ``tilt_left`` and ``tilt_right`` are each sole's (roll, pitch) [rad] (foot damping).
+        """
+        tilted(T_world_left, z_left, tilt_left, self.T_world_left_target)
+        tilted(T_world_right, z_right, tilt_right, self.T_world_right_target)
         p = self.p_world_com_target
         p[0], p[1], p[2] = com_xy[0], com_xy[1], self.description.com_height
         _yaw_matrix(mid_pose(T_world_left, T_world_right).yaw, self.R_world_trunk_target)
@@ -415,7 +416,13 @@ class LmIk(IkStage):
             kin.set_support(support.value == 0, support.value == 1)
         com = command.p_world_com
         kin.set_targets(
-            command.T_world_left, command.z_left, command.T_world_right, command.z_right, (com[0], com[1])
+            command.T_world_left,
+            command.z_left,
+            command.T_world_right,
+            command.z_right,
+            (com[0], com[1]),
+            command.tilt_left,
+            command.tilt_right,
         )
         error = kin.solve_cycle(self.params.iterations)
         if error > self.max_error:

@@ -38,7 +38,7 @@ import numpy as np
 import placo
 
 from controllers.base import IkStage
-from controllers.ik.common import IkModelError, IkTaskParams
+from controllers.ik.common import IkModelError, IkTaskParams, tilted
 from controllers.params import param
 from controllers.registry import IK_STAGES
 from controllers.types import Command, Observation, Pose2, mid_pose
@@ -136,10 +136,15 @@ class WholeBodyKinematics:
         T_world_right: Pose2,
         z_right: float,
         com_xy: tuple[float, float],
+        tilt_left: tuple[float, float] = (0.0, 0.0),
+        tilt_right: tuple[float, float] = (0.0, 0.0),
     ) -> None:
-        """Feet, COM and trunk targets (the trunk upright, yawed as the mid-feet frame)."""
-        self.left_task.T_world_frame = homogeneous(T_world_left, z_left, self._T_left)
-        self.right_task.T_world_frame = homogeneous(T_world_right, z_right, self._T_right)
+        """Feet, COM and trunk targets (the trunk upright, yawed as the mid-feet frame).
+
+        ``tilt_left`` and ``tilt_right`` are each sole's (roll, pitch) [rad] (foot damping).
+        """
+        self.left_task.T_world_frame = tilted(T_world_left, z_left, tilt_left, self._T_left)
+        self.right_task.T_world_frame = tilted(T_world_right, z_right, tilt_right, self._T_right)
         p = self._p_com
         p[0], p[1], p[2] = com_xy[0], com_xy[1], self.description.com_height
         self.com_task.target_world = p
@@ -251,7 +256,13 @@ class PlacoIk(IkStage):
             kin.set_support(support.value == 0, support.value == 1)
         com = command.p_world_com
         kin.set_targets(
-            command.T_world_left, command.z_left, command.T_world_right, command.z_right, (com[0], com[1])
+            command.T_world_left,
+            command.z_left,
+            command.T_world_right,
+            command.z_right,
+            (com[0], com[1]),
+            command.tilt_left,
+            command.tilt_right,
         )
         kin.iterate()
         return kin.q_joints

@@ -39,6 +39,7 @@ from dataclasses import dataclass
 from controllers.base import PlacedFeet, Stage
 from controllers.com.frames import TwoWorlds
 from controllers.params import ParameterError, param
+from controllers.stabilizer.damping import FootDamping
 from controllers.stabilizer.momentum import LegMomentum
 from controllers.types import Command, ComState, Foot, Observation, mid_pose
 from robots import RobotDescription
@@ -64,6 +65,21 @@ class StabilizerParams:
     )
     momentum_filter_time: float = param(0.015, "s", "time constant of the low-pass filter on dL/dt", gt=0.0)
     momentum_limit: float = param(0.03, "m", "bound on each component of the compensated offset", gt=0.0)
+    foot_damping_gain: float = param(
+        0.0,
+        "rad/(s m)",
+        "foot damping: sole tilt rate per metre of desired-minus-measured CoP at full weight (0: off; "
+        "needs a plant that measures each foot's CoP)",
+        ge=0.0,
+    )
+    foot_damping_time: float = param(0.1, "s", "time constant of a sole's return to flat", gt=0.0)
+    foot_tilt_limit: float = param(6.0, "deg", "bound on each sole's roll and pitch", gt=0.0, le=30.0)
+    foot_damping_filter_time: float = param(
+        0.02, "s", "time constant of the low-pass filter on each foot's CoP error", ge=0.0
+    )
+    foot_damping_margin: float = param(
+        0.01, "m", "each foot's desired CoP is kept this far inside its sole", ge=0.0
+    )
 
 
 class Stabilizer(Stage):
@@ -82,6 +98,27 @@ class Stabilizer(Stage):
         self._momentum = (
             LegMomentum(robot, dt, params.momentum_filter_time) if params.momentum_gain > 0.0 else None
         )
+        m, sole = params.foot_damping_margin, robot.sole
+        if params.foot_damping_gain > 0.0 and not (
+            2 * m < sole.x_max - sole.x_min and 2 * m < sole.y_max - sole.y_min
+        ):
+            raise ParameterError(
+                f"stabilizer.foot_damping_margin = {m} m: leaves nothing of the "
+                f"{sole.length} x {sole.width} m sole"
+            )
+        self._damping = (
+            FootDamping(
+                robot,
+                dt,
+                params.foot_damping_gain,
+                params.foot_damping_time,
+                params.foot_tilt_limit,
+                params.foot_damping_margin,
+                params.foot_damping_filter_time,
+            )
+            if params.foot_damping_gain > 0.0
+            else None
+        )
         self.placed = PlacedFeet()  # the grounded feet of the last command
         self.worlds = TwoWorlds(self.placed)
         self.reference = ComState(0.0, 0.0, 0.0, 0.0)
@@ -97,6 +134,8 @@ class Stabilizer(Stage):
         self.offset = (0.0, 0.0)
         if self._momentum is not None:
             self._momentum.reset()
+        if self._damping is not None:
+            self._damping.reset()
 
     # -- the measured state ------------------------------------------------------------
 
@@ -134,6 +173,8 @@ class Stabilizer(Stage):
         command.p_world_com = (target[0], target[1], z)
         command.v_world_com = (vx, vy, 0.0)
         command.p_world_zmp = self.worlds.to_measured(obs, zmp) if self.params.stance_relative else zmp
+        if self._damping is not None:
+            self._damping.update(command, obs)
         return command
 
     def correct(self, command: Command, obs: Observation) -> tuple[tuple[float, float], tuple[float, float]]:

@@ -245,6 +245,7 @@ class MujocoPlant(Plant):
             feet.append((Pose2(px, py, math.atan2(m[3], m[0])), pz))
         # contacts (those of the last step, with its forces): CoP and feet in contact
         force = [0.0, 0.0]
+        moment = [0.0, 0.0, 0.0, 0.0]  # sum fn x, fn y per foot
         fx = fy = ftot = 0.0
         other = None
         f6 = self._force
@@ -267,9 +268,12 @@ class MujocoPlant(Plant):
                 continue
             px, py, _ = c.pos.tolist()
             force[foot] += fn
+            moment[2 * foot] += fn * px
+            moment[2 * foot + 1] += fn * py
             fx += fn * px
             fy += fn * py
             ftot += fn
+        fl, fr = force
         self.total_normal_force = ftot
         zmp = (fx / ftot, fy / ftot) if ftot > 0.0 else None
         threshold = self.params.contact_force
@@ -278,6 +282,9 @@ class MujocoPlant(Plant):
         obs = Observation(
             self.t, com, vcom, feet[0][0], feet[1][0], feet[0][1], feet[1][1],
             force[0] > threshold, force[1] > threshold, zmp, q_joints, dq_joints,
+            fl, fr,
+            (moment[0] / fl, moment[1] / fl) if fl > 0.0 else None,
+            (moment[2] / fr, moment[3] / fr) if fr > 0.0 else None,
         )  # fmt: skip
         trunk_z = float(data.xpos[root][2])
         tilt = math.acos(min(1.0, max(-1.0, float(data.xmat[root][8]))))

@@ -316,6 +316,7 @@ class PybulletPlant(Plant):
             feet.append((Pose2(pf[0], pf[1], math.atan2(Rf[1, 0], Rf[0, 0])), pf[2]))
         # contacts: CoP and feet in contact; any other link on the floor is a fall
         force = [0.0, 0.0]
+        moment = [0.0, 0.0, 0.0, 0.0]  # sum fn x, fn y per foot
         fx = fy = ftot = 0.0
         other = None
         for c in pb.getContactPoints(bodyA=body, bodyB=self.floor, physicsClientId=cid):
@@ -327,9 +328,12 @@ class PybulletPlant(Plant):
                 other = c[3]
                 continue
             force[foot] += fn
+            moment[2 * foot] += fn * c[6][0]
+            moment[2 * foot + 1] += fn * c[6][1]
             fx += fn * c[6][0]
             fy += fn * c[6][1]
             ftot += fn
+        fl, fr = force
         self.total_normal_force = ftot
         zmp = (fx / ftot, fy / ftot) if ftot > 0.0 else None
         threshold = self.params.contact_force
@@ -346,6 +350,10 @@ class PybulletPlant(Plant):
             p_world_zmp=zmp,
             q_joints=q_joints,
             dq_joints=dq_joints,
+            f_left=fl,
+            f_right=fr,
+            p_world_cop_left=(moment[0] / fl, moment[1] / fl) if fl > 0.0 else None,
+            p_world_cop_right=(moment[2] / fr, moment[3] / fr) if fr > 0.0 else None,
         )
         tilt = math.acos(min(1.0, max(-1.0, r22)))
         if tilt > self.max_tilt_rad:
