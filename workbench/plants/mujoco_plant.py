@@ -254,14 +254,16 @@ class MujocoPlant(Plant):
         return self._observe(contacts)
 
     # ------------------------------------------------------------------ observation
-    def _contacts(self) -> tuple[float, float, float, float | None, int | None]:
-        """Normal force on each foot, CoP (None without contact), a body other than the feet on the floor.
+    def _contacts(self) -> tuple:
+        """Normal force on each foot, CoP (None without contact), a body other than the feet on the
+        floor, and each foot's CoP (None without contact).
 
         From the contacts of the last step, with its forces (before the next step's
         collision detection replaces them).
         """
         model, data = self.model, self.data
         force = [0.0, 0.0]
+        moment = [0.0, 0.0, 0.0, 0.0]  # sum fn x, fn y per foot
         fx = fy = ftot = 0.0
         other = None
         ncon = data.ncon
@@ -288,12 +290,23 @@ class MujocoPlant(Plant):
                     other = body
                     continue
                 position = positions[i]
+                px, py = position[0], position[1]
                 force[foot] += fn
-                fx += fn * position[0]
-                fy += fn * position[1]
+                moment[2 * foot] += fn * px
+                moment[2 * foot + 1] += fn * py
+                fx += fn * px
+                fy += fn * py
                 ftot += fn
         self.total_normal_force = ftot
-        return force[0], force[1], (fx / ftot, fy / ftot) if ftot > 0.0 else None, other
+        fl, fr = force
+        return (
+            fl,
+            fr,
+            (fx / ftot, fy / ftot) if ftot > 0.0 else None,
+            other,
+            (moment[0] / fl, moment[1] / fl) if fl > 0.0 else None,
+            (moment[2] / fr, moment[3] / fr) if fr > 0.0 else None,
+        )
 
     def _observe(self, contacts: tuple) -> Observation:
         """The observation of the state after the step, its kinematics computed (``mj_step1``).
@@ -312,13 +325,14 @@ class MujocoPlant(Plant):
         l0, _, _, l1 = xmat[left][:4].tolist()
         rx, ry, rz = xpos[right].tolist()
         r0, _, _, r1 = xmat[right][:4].tolist()
-        force_left, force_right, zmp, other = contacts
+        force_left, force_right, zmp, other, cop_left, cop_right = contacts
         threshold = self.params.contact_force
         q_joints = self._qpos_all[self._qpos]
         dq_joints = self._qvel_all[self._qvel]
         obs = Observation(
             self.t, com, vcom, Pose2(lx, ly, math.atan2(l1, l0)), Pose2(rx, ry, math.atan2(r1, r0)), lz, rz,
             force_left > threshold, force_right > threshold, zmp, q_joints, dq_joints,
+            force_left, force_right, cop_left, cop_right,
         )  # fmt: skip
         trunk_z = xpos[root][2]
         tilt = math.acos(min(1.0, max(-1.0, xmat[root][8])))

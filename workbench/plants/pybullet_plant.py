@@ -335,6 +335,7 @@ class PybulletPlant(Plant):
         ).homogeneous.tolist()
         # contacts: CoP and feet in contact; any other link on the floor is a fall
         force = [0.0, 0.0]
+        moment = [0.0, 0.0, 0.0, 0.0]  # sum fn x, fn y per foot
         fx = fy = ftot = 0.0
         other = None
         foot_links = self._foot_links
@@ -348,9 +349,13 @@ class PybulletPlant(Plant):
                 continue
             position = c[6]
             force[foot] += fn
-            fx += fn * position[0]
-            fy += fn * position[1]
+            px, py = position[0], position[1]
+            moment[2 * foot] += fn * px
+            moment[2 * foot + 1] += fn * py
+            fx += fn * px
+            fy += fn * py
             ftot += fn
+        fl, fr = force
         self.total_normal_force = ftot
         threshold = self.params.contact_force
         t = self.t
@@ -359,7 +364,9 @@ class PybulletPlant(Plant):
             Pose2(lx, ly, math.atan2(l1, l0)), Pose2(rx, ry, math.atan2(r1, r0)), lz, rz,
             force[0] > threshold, force[1] > threshold,
             (fx / ftot, fy / ftot) if ftot > 0.0 else None,
-            q_joints, dq_joints,
+            q_joints, dq_joints, fl, fr,
+            (moment[0] / fl, moment[1] / fl) if fl > 0.0 else None,
+            (moment[2] / fr, moment[3] / fr) if fr > 0.0 else None,
         )  # fmt: skip
         tilt = math.acos(min(1.0, max(-1.0, r22)))
         if tilt > self.max_tilt_rad:
