@@ -33,10 +33,10 @@ from controllers.base import ComStage, PlacedFeet
 from controllers.com.frames import TwoWorlds
 from controllers.geometry import clip_to_sole, in_sole, project, support_polygon
 from controllers.lipm import LipmStepper
-from controllers.params import param
+from controllers.params import ParameterError, param
 from controllers.swing import SwingFoot
 from controllers.types import Command, ComState, Foot, FootstepPlan, Observation, Phase, Pose2, SteppingView
-from robots import RobotDescription
+from robots import RobotDescription, Sole
 
 STAND, DOUBLE, SWING = 0, 1, 2
 
@@ -49,14 +49,26 @@ class Stepping:
         dt: control cycle [s].
         swing_height: apex h of the swing foot's ``h sin^2(pi u)`` lift [m].
         target_relative: command the target relative to the support foot's placed pose.
+        zmp_margin: the ZMP is saturated into the soles shrunk by this much [m].
     """
 
     def __init__(
-        self, robot: RobotDescription, dt: float, swing_height: float, target_relative: bool
+        self,
+        robot: RobotDescription,
+        dt: float,
+        swing_height: float,
+        target_relative: bool,
+        zmp_margin: float = 0.0,
     ) -> None:
         self.robot = robot
         self.dt = dt
-        self.sole = robot.sole
+        sole, m = robot.sole, zmp_margin
+        if not (2 * m < sole.x_max - sole.x_min and 2 * m < sole.y_max - sole.y_min):
+            raise ParameterError(
+                f"locomotion.zmp_margin = {m} m: leaves nothing of the {sole.length} x {sole.width} m sole"
+            )
+        self.sole = sole if m == 0.0 else Sole(sole.x_min + m, sole.x_max - m, sole.y_min + m, sole.y_max - m)
+        self.full_sole = sole
         self.sole_centre_local = (
             0.5 * (robot.sole.x_min + robot.sole.x_max),
             0.5 * (robot.sole.y_min + robot.sole.y_max),
@@ -110,7 +122,7 @@ class Stepping:
 
     def in_support_sole(self, x: float, y: float, margin: float = 0.0) -> bool:
         """Whether (x, y) lies ``margin`` inside the support foot's placed sole."""
-        return in_sole(self.placed[self.foot.other], self.sole, x, y, margin)
+        return in_sole(self.placed[self.foot.other], self.full_sole, x, y, margin)
 
     def saturate(self, x: float, y: float, keep_inside: bool = True) -> tuple[float, float]:
         """The ZMP saturated into the support polygon: the support sole in a swing, else both soles.
@@ -271,6 +283,9 @@ class SteppingParams:
         "support foot does not offset the landing)",
     )
     step_time: float = param(0.8, "s", "time from the start of a step to touchdown", gt=0.0)
+    zmp_margin: float = param(
+        0.0, "m", "the commanded ZMP is saturated into the soles shrunk by this much", ge=0.0
+    )
 
 
 class SteppingComStage(ComStage):
@@ -291,7 +306,7 @@ class SteppingComStage(ComStage):
         super().__init__(params, robot, dt)
         self.zeta = robot.zeta
         height = robot.swing_height if params.swing_height is None else params.swing_height
-        self.stepping = Stepping(robot, dt, height, params.target_relative)
+        self.stepping = Stepping(robot, dt, height, params.target_relative, params.zmp_margin)
         self._lipm = LipmStepper(robot.zeta, dt)
 
     def reset(self, obs: Observation) -> None:

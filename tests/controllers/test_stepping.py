@@ -131,3 +131,24 @@ def test_a_withdrawn_step_stands(mighty):
     )
     assert log[29][3] == DOUBLE and log[30][3] == STAND
     assert log[30][2].swing is None and log[30][2].T_world_target is None
+
+
+def test_the_zmp_is_saturated_into_the_soles_shrunk_by_zmp_margin(mighty):
+    """zmp_margin: in a swing the ZMP is clipped into the support sole less the margin, in double
+    support into the hull of both shrunk soles; lift-off still tests the whole sole."""
+    from controllers.params import ParameterError
+    from controllers.stepping import Stepping
+
+    w = mighty.rail_half_width
+    s = Stepping(mighty, 0.001, 0.02, True, zmp_margin=0.01)
+    s.placed.put(Foot.LEFT, Pose2(0.0, w, 0.0))
+    s.placed.put(Foot.RIGHT, Pose2(0.0, -w, 0.0))
+    sole = mighty.sole
+    s.mode = DOUBLE
+    assert s.saturate(1.0, 0.0)[0] == pytest.approx(sole.x_max - 0.01)
+    s.mode, s.foot = SWING, Foot.RIGHT  # the left foot supports
+    x, y = s.saturate(0.0, 1.0)
+    assert y == pytest.approx(w + sole.y_max - 0.01) and x == pytest.approx(0.0)
+    assert s.in_support_sole(0.0, w + sole.y_max - 0.005)  # inside the whole sole
+    with pytest.raises(ParameterError, match="zmp_margin"):
+        Stepping(mighty, 0.001, 0.02, True, zmp_margin=0.05)
