@@ -6,10 +6,10 @@ builds it once per solve). :func:`make_backend` turns a solver name into a backe
 - ``daqp`` (the MPC's default) calls DAQP directly, in the least-distance form DAQP works in:
   with ``P = L L'`` and ``z = L' x`` the problem is ``min 1/2 |z|^2 + (L^-1 q)' z  s.t.
   (G L^-T) z <= h``, solved with an identity Hessian, so that DAQP does not factorise
-  ``P`` at each solve: ``L^-1`` is kept under the caller's ``P_key`` (a ``P`` that is not
-  positive definite goes to DAQP as it is). The initial guess warm-starts DAQP's working
-  set: the constraints within ``ACTIVE_TOLERANCE`` of their bound at ``x0`` start active (a
-  failure from that working set is retried cold);
+  ``P`` at each solve: ``L^-1`` is the caller's ``P_factor`` when given, else kept under
+  its ``P_key`` (a ``P`` that is not positive definite goes to DAQP as it is). The initial
+  guess warm-starts DAQP's working set: the constraints within ``ACTIVE_TOLERANCE`` of their
+  bound at ``x0`` start active (a failure from that working set is retried cold);
 - the other qpsolvers names (``osqp``, ``proxqp``, ``clarabel``, ``quadprog``) are solved
   through ``qpsolvers.solve_problem``; OSQP and Clarabel get CSC matrices (``P``'s kept
   under ``P_key``), the others dense ones. The initial guess is passed as ``initvals`` (a
@@ -23,7 +23,9 @@ Every solve returns a :class:`QpOutcome` (found, status, iterations, time); a so
 raises or reports failure gives ``found=False`` with the reason, never an exception.
 ``P_key`` (optional, any hashable) stands for ``P``'s contents: two solves given equal keys
 have equal ``P``, so that what a back-end derives from ``P`` alone is computed once per key
-(the last ``FACTOR_CACHE_SIZE`` keys are kept).
+(the last ``FACTOR_CACHE_SIZE`` keys are kept); ``P_factor``, when the caller has it, is the
+inverse ``L^-1`` of a Cholesky factor of ``P`` (``P = L L'``), which the back-ends that work
+with one use instead of factorising ``P`` (the others ignore it).
 An unknown or uninstalled name is a :class:`~controllers.params.ParameterError` listing the
 installed ones.
 """
@@ -141,8 +143,13 @@ class QpBackend:
         h: np.ndarray,
         x0: np.ndarray | None = None,
         P_key: Hashable | None = None,
+        P_factor: np.ndarray | None = None,
     ) -> QpOutcome:
-        """Solve ``min 1/2 x'Px + q'x s.t. Gx <= h`` from the guess ``x0`` (``P_key``: module docstring)."""
+        """Solve ``min 1/2 x'Px + q'x s.t. Gx <= h`` from the guess ``x0``.
+
+        ``P_key`` and ``P_factor`` (``L^-1`` with ``P = L L'``, when the caller knows it):
+        module docstring.
+        """
         raise NotImplementedError
 
 
@@ -181,11 +188,14 @@ class DaqpBackend(QpBackend):
             return None
         return inverse, np.ascontiguousarray(inverse.T)
 
-    def solve(self, P, q, G, h, x0=None, P_key=None):
+    def solve(self, P, q, G, h, x0=None, P_key=None, P_factor=None):
         daqp = self._daqp
         t0 = time.perf_counter_ns()
         try:
-            factor = self._factors.get(P_key, lambda: self._factor(P))
+            if P_factor is not None:
+                factor = (P_factor, P_factor.T)
+            else:
+                factor = self._factors.get(P_key, lambda: self._factor(P))
             h = np.array(h, dtype=float)  # DAQP takes writeable arrays only
             if factor is None:
                 H, f, A, back = (
@@ -249,7 +259,7 @@ class QpsolversBackend(QpBackend):
         else:
             self._options = {}
 
-    def solve(self, P, q, G, h, x0=None, P_key=None):
+    def solve(self, P, q, G, h, x0=None, P_key=None, P_factor=None):
         qpsolvers = self._qpsolvers
         t0 = time.perf_counter_ns()
         try:
@@ -337,7 +347,7 @@ class CasadiBackend(QpBackend):
             self._solvers[key] = solver
         return solver
 
-    def solve(self, P, q, G, h, x0=None, P_key=None):
+    def solve(self, P, q, G, h, x0=None, P_key=None, P_factor=None):
         n, m = P.shape[0], G.shape[0]
         t0 = time.perf_counter_ns()
         try:

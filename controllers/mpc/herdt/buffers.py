@@ -19,20 +19,18 @@ class _Plan:
     """A solved plan: jerks on absolute cycle boundaries and the footsteps by number."""
 
     boundaries: list[int]  # absolute cycle index of each sample
-    ux: np.ndarray
-    uy: np.ndarray
+    u: np.ndarray  # (2, N) jerks along x and y [m/s^3]
     footsteps: dict[int, Pose2]  # absolute footstep number -> pose
+    v_ref: np.ndarray  # (N, 2) previewed reference velocity over the intervals [m/s]
     x: np.ndarray  # the QP solution (solver variables)
     variables: tuple[int, ...]  # absolute footstep numbers of the variables
-    n: int
-    v_ref: np.ndarray  # (N, 2) previewed reference velocity over the intervals [m/s]
     # the same as floats, per sample: what the cycles read
     _jerks: list[tuple[float, float]] = field(init=False, repr=False)
     _v_ref: list[tuple[float, float]] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        self._jerks = list(zip(self.ux.tolist(), self.uy.tolist(), strict=True))
-        self._v_ref = [(vx, vy) for vx, vy in np.asarray(self.v_ref).tolist()]
+        self._jerks = list(zip(*self.u.tolist(), strict=True))
+        self._v_ref = list(map(tuple, self.v_ref.tolist()))
 
     def reference_velocity(self, k: int) -> tuple[float, float]:
         """Previewed reference velocity over cycle ``k`` (0 after the horizon)."""
@@ -96,7 +94,7 @@ class _History:
 
     def back_many(self, cycles: np.ndarray) -> np.ndarray:
         """Positions (K, 2) ``cycles[i]`` cycles ago, each at most ``size - 1``."""
-        return np.take(self._xy, self._i - cycles, axis=0, mode="wrap")
+        return self._xy.take(self._i - cycles, axis=0, mode="wrap")
 
     def mean(self) -> tuple[float, float]:
         """Mean position over the window."""
@@ -120,4 +118,4 @@ class _Ring:
 
     def back_many(self, cycles: np.ndarray) -> np.ndarray:
         """Points (K, 2) ``cycles[i]`` cycles ago, each at most ``size - 1``."""
-        return np.take(self._xy, self._i - cycles, axis=0, mode="wrap")
+        return self._xy.take(self._i - cycles, axis=0, mode="wrap")

@@ -225,6 +225,7 @@ class HerdtQp:
     x0: np.ndarray | None = None  # warm start
     v_preview: np.ndarray | None = None  # (N, 2) [m/s], the previewed reference over the intervals
     P_key: object = None
+    P_factor: np.ndarray | None = None  # L^-1 with P = L L', when known
 
     @property
     def supports(self) -> tuple[SampleSupport, ...]:
@@ -238,32 +239,63 @@ class HerdtQp:
 
     def jerks(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Jerks along x and y [m/s^3] over the N intervals, from the solver variables ``x``."""
+        u = self.jerk_array(x)
+        return u[0], u[1]
+
+    def jerk_array(self, x: np.ndarray) -> np.ndarray:
+        """Jerks (2, N) [m/s^3] along x and y over the N intervals, from the solver variables ``x``."""
         n = self.n_jerk
         z2 = self.zeta * self.zeta
-        e = np.asarray(x).reshape(2, -1)[:, :n]  # the offsets along x and y
-        previous = np.empty_like(e)
-        previous[:, 0] = (self.c_x[2] / z2, self.c_y[2] / z2)
-        previous[:, 1:] = e[:, :-1]
-        u = z2 * (e - previous) / _intervals_array(self.intervals)
-        return u[0], u[1]
+        e = np.asarray(x).reshape(2, -1)  # the offsets along x and y, then the footsteps
+        u = np.empty((2, n))
+        np.subtract(e[:, 1:n], e[:, : n - 1], out=u[:, 1:])
+        u[0, 0] = e[0, 0] - self.c_x[2] / z2
+        u[1, 0] = e[1, 0] - self.c_y[2] / z2
+        u *= z2
+        u /= _intervals_array(self.intervals)
+        return u
 
     def variables_from(self, ux: np.ndarray, uy: np.ndarray, fx: np.ndarray, fy: np.ndarray) -> np.ndarray:
         """Solver variables of jerks ``ux, uy`` and footstep positions ``fx, fy`` (:meth:`jerks` inverted)."""
+        return self.variables_from_array(np.array((ux, uy)), fx, fy)
+
+    def variables_from_array(self, u: np.ndarray, fx: Sequence[float], fy: Sequence[float]) -> np.ndarray:
+        """Solver variables of jerks ``u`` (2, N) and footstep positions ``fx, fy`` (:meth:`jerk_array`)."""
         z2 = self.zeta * self.zeta
         n, m = self.n_jerk, len(fx)
         y = np.empty((2, n + m))
-        np.cumsum(_intervals_array(self.intervals) * np.array((ux, uy)), axis=1, out=y[:, :n])
-        y[:, :n] /= z2
-        y[0, :n] += self.c_x[2] / z2
-        y[1, :n] += self.c_y[2] / z2
+        e = y[:, :n]
+        np.multiply(u, _intervals_array(self.intervals), out=e)
+        e.cumsum(axis=1, out=e)
+        e /= z2
+        e[0] += self.c_x[2] / z2
+        e[1] += self.c_y[2] / z2
         y[0, n:] = fx
         y[1, n:] = fy
         return y.ravel()
 
+    def shifted(self, x: np.ndarray, u0: np.ndarray) -> np.ndarray:
+        """The solver variables of a solution ``x`` on the same samples whose first jerks were ``u0`` (2,).
+
+        The same jerks and footsteps from this problem's initial state and first interval:
+        :meth:`variables_from_array` of ``x``'s jerks, as a shift of its offsets.
+        """
+        z2 = self.zeta * self.zeta
+        n = self.n_jerk
+        d0 = self.intervals[0]
+        y = x.reshape(2, -1).copy()
+        y[0, :n] += (self.c_x[2] + d0 * float(u0[0])) / z2 - y[0, 0]
+        y[1, :n] += (self.c_y[2] + d0 * float(u0[1])) / z2 - y[1, 0]
+        return y.ravel()
+
     def unpack(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[int, Pose2]]:
         """Jerks along x and y [m/s^3] and every previewed footstep pose by number."""
+        u = self.jerk_array(x)
+        return u[0], u[1], self.footsteps(x)
+
+    def footsteps(self, x: np.ndarray) -> dict[int, Pose2]:
+        """Every previewed footstep pose by number, from the solver variables ``x``."""
         n, m = self.n_jerk, len(self.variables)
-        ux, uy = self.jerks(x)
         fx, fy = x[n : n + m].tolist(), x[2 * n + m :].tolist()
         poses = {}
         col = {index: i for i, index in enumerate(self.variables)}
@@ -273,7 +305,7 @@ class HerdtQp:
             elif step.index in col:
                 i = col[step.index]
                 poses[step.index] = Pose2(fx[i], fy[i], step.yaw)
-        return ux, uy, poses
+        return poses
 
     def zmp(self, x: np.ndarray) -> np.ndarray:
         """ZMP at the samples, (N, 2) [m]."""
@@ -413,6 +445,11 @@ class _GridTerms:
     qj: np.ndarray  # (N,) gamma T' W t
     beta: float
     window: _WindowTerms | None
+    Q: np.ndarray  # (N, 2 N + 1) [QV, QZ, qj]
+    Zu_c: np.ndarray  # (N + 1, N) [Zu; Cu]: the ZMP rows' and the capture point's on E
+    residual_map: np.ndarray  # (2 N + 1, 4) [Vs; Zc without its last row; e3'], the residuals' part in C
+    H_EE_diag_max: float  # the largest diagonal entry of H_EE
+    H_EE_inverse_factor: np.ndarray | None  # L^-1 with H_EE = L L' (None: not positive definite)
 
 
 @lru_cache(maxsize=512)
@@ -445,14 +482,41 @@ def _grid_terms(
     n = len(intervals)
     offset = np.append(np.ones(n), 0.0)[:, None]  # the CoP offset enters the ZMP, not the capture point
     Zc = np.hstack((np.vstack((Zs, Cs)), offset))
+    H_EE = alpha * Vu.T @ (w[:, None] * Vu) + beta * Zu.T @ (w[:, None] * Zu) + gamma * H_jerk
+    QV, QZ, qj = alpha * Vu.T * w, beta * Zu.T * w, gamma * T.T @ (w * t)
+    Cu = cu @ T
+    Vs_c = np.hstack((Vs, np.zeros((n, 1))))  # the offset does not enter the velocity
     terms = _GridTerms(
-        n=n, w=w, T=T, t=t, Zu=Zu, Zc=Zc, Vs=np.hstack((Vs, np.zeros((n, 1)))), Cu=cu @ T,
-        H_EE=alpha * Vu.T @ (w[:, None] * Vu) + beta * Zu.T @ (w[:, None] * Zu) + gamma * H_jerk,
-        QV=alpha * Vu.T * w, QZ=beta * Zu.T * w, qj=gamma * T.T @ (w * t), beta=beta, window=wt,
+        n=n, w=w, T=T, t=t, Zu=Zu, Zc=Zc, Vs=Vs_c, Cu=Cu, H_EE=H_EE,
+        QV=QV, QZ=QZ, qj=qj, beta=beta, window=wt, Q=np.hstack((QV, QZ, qj[:, None])),
+        Zu_c=np.vstack((Zu, Cu)), residual_map=np.vstack((Vs_c, Zc[:n], (0.0, 0.0, 1.0, 0.0))),
+        H_EE_diag_max=float(np.max(np.diag(H_EE))),
+        H_EE_inverse_factor=_inverse_factor(H_EE),
     )  # fmt: skip
-    for name in ("w", "Zu", "Zc", "Vs", "Cu", "H_EE", "QV", "QZ", "qj"):
+    for name in ("w", "Zu", "Zc", "Vs", "Cu", "H_EE", "QV", "QZ", "qj", "Q", "Zu_c", "residual_map"):
         getattr(terms, name).flags.writeable = False
     return terms
+
+
+def _inverse_factor(A: np.ndarray) -> np.ndarray | None:
+    """``L^-1`` with ``A = L L'`` (Cholesky), or None when ``A`` is not positive definite."""
+    try:
+        return np.linalg.inv(np.linalg.cholesky(A))
+    except np.linalg.LinAlgError:
+        return None
+
+
+def prepare_grid(
+    intervals: tuple[float, ...],
+    zeta: float,
+    sampling_period: float,
+    weights: tuple[float, float, float],
+    velocity_window: float | None,
+) -> None:
+    """Compute and cache what a solve on this grid reads of it alone (:func:`build_qp`'s arguments)."""
+    _grid_terms(intervals, zeta, sampling_period, weights, velocity_window)
+    if velocity_window is not None:
+        _reference_window(intervals, velocity_window)
 
 
 OBJECTIVE_SCALE = 1.0
@@ -477,11 +541,13 @@ class _PatternTerms:
     P: np.ndarray  # (2 (N + m), 2 (N + m)) scaled
     Q: np.ndarray  # (N + m, 2 N + 1) scaled gradient map on [V0 - v_ref; Z0 - r; xdd_0]
     r_foot: np.ndarray  # (N, F) the ZMP reference from the soles' reference points
-    centred: np.ndarray  # (K,) the samples whose reference is overridden
+    centred: tuple[int, ...]  # the samples whose reference is overridden
     rows_sample: np.ndarray  # (R,) int
     rows_source: np.ndarray  # (R,) int
-    K: np.ndarray  # (R, N + m)
+    Zc_rows: np.ndarray  # (R, 4) the CoP (or capture point) of each row's sample on ``C``
+    KK: np.ndarray  # (R, 2 (N + m)), [K, K]
     transfers: tuple[int, ...]  # the transfer samples in order
+    inverse_factor: np.ndarray | None  # L^-1 with P = L L', None when P is not positive definite
 
 
 @lru_cache(maxsize=2048)
@@ -491,64 +557,114 @@ def _pattern_terms(grid: _GridTerms, pattern: _Pattern, terminal: bool) -> _Patt
     n = grid.n
     m = len(plan.variables)
     nf = len(plan.feet)
-    foot, previous, share, hull = (np.array(a) for a in (plan.foot, plan.previous, plan.share, plan.hull))
-    columns = np.array(plan.columns, dtype=int)
-    centred = np.array([c is not None for c in plan.centre])
-    transfer = previous >= 0
-    in_hull = hull >= 0
-    # shares of each sole in a sample: the foot's, and the sole a transfer leaves
-    samples = np.arange(n)
-    shares = np.zeros((n, nf))
-    shares[samples, foot] += np.where(transfer, share, 1.0)
-    np.add.at(shares, (samples[transfer], previous[transfer]), 1.0 - share[transfer])
-    to_column = np.zeros((nf, m))
-    variable = columns >= 0
-    to_column[variable.nonzero()[0], columns[variable]] = 1.0
-    S_all = shares @ to_column  # (N, m): each footstep variable's share in each sample
-    S = np.where(centred[:, None], 0.0, S_all)  # the reference's
-    S_con = np.where(in_hull[:, None], 0.0, S_all)  # the constraints'
-    # Hessian: the same blocks for x and y
+    half = n + m
+    columns = plan.columns
+    # per sample: each sole's share (the foot's, and the sole a transfer leaves), as the
+    # reference (none when overridden) and as the constraints (none in a hull) see them
+    r_foot = np.zeros((n, nf))
+    S = np.zeros((n, m))
+    S_con = np.zeros((n + 1, m))  # and the terminal row: the last sample's
+    transfers = []
+    for j, (foot, previous, share, hull, centre) in enumerate(
+        zip(plan.foot, plan.previous, plan.share, plan.hull, plan.centre, strict=True)
+    ):
+        held = ((foot, share), (previous, 1.0 - share)) if previous >= 0 else ((foot, 1.0),)
+        if previous >= 0 and hull < 0:
+            transfers.append(j)
+        for sole, amount in held:
+            if centre is None:
+                r_foot[j, sole] += amount
+            column = columns[sole]
+            if column >= 0:
+                if centre is None:
+                    S[j, column] += amount
+                if hull < 0:
+                    S_con[j, column] += amount
+    S_con[n] = S_con[n - 1]
+    # Hessian: the same blocks for x and y, then scaled
     w = grid.w
     H_EF = -grid.QZ @ S
     H_FF = grid.beta * S.T @ (w[:, None] * S)
-    half = n + m
+    diag_max = max(grid.H_EE_diag_max, float(np.max(np.diag(H_FF)))) if m else grid.H_EE_diag_max
+    scale = OBJECTIVE_SCALE / max(diag_max, 1e-300)
+    block = np.empty((half, half))
+    block[:n, :n] = grid.H_EE
+    block[:n, n:] = H_EF
+    block[n:, :n] = H_EF.T
+    block[n:, n:] = H_FF
+    block *= scale
     P = np.zeros((2 * half, 2 * half))
-    for o in (0, half):
-        P[o : o + n, o : o + n] = grid.H_EE
-        P[o : o + n, o + n : o + half] = H_EF
-        P[o + n : o + half, o : o + n] = H_EF.T
-        P[o + n : o + half, o + n : o + half] = H_FF
-    scale = OBJECTIVE_SCALE / max(float(np.max(np.diag(P))), 1e-300)
-    P *= scale
+    P[:half, :half] = block
+    P[half:, half:] = block
     Q = np.zeros((half, 2 * n + 1))
-    Q[:n, :n] = grid.QV
-    Q[:n, n : 2 * n] = grid.QZ
+    Q[:n] = grid.Q
     Q[n:, n : 2 * n] = -grid.beta * (w[:, None] * S).T
-    Q[:n, 2 * n] = grid.qj
     Q *= scale
-    # ZMP rows: per sample, 4 sole rows (single or transfer) or the hull's rows
-    hull_counts = np.array([len(h) for h in plan.hulls] + [0], dtype=int)  # (the 0 for index -1)
-    counts = np.where(in_hull, hull_counts[hull], 4)
-    transfers = np.nonzero(transfer & ~in_hull)[0]
-    hull_first = 4 * (nf + len(transfers)) + np.cumsum(hull_counts) - hull_counts  # in the table
-    transfer_rank = np.cumsum(transfer & ~in_hull) - 1
-    first = np.where(in_hull, hull_first[hull], np.where(transfer, 4 * (nf + transfer_rank), 4 * foot))
-    rows_sample = np.repeat(samples, counts)
-    starts = np.cumsum(counts) - counts
-    rows_source = first[rows_sample] + np.arange(len(rows_sample)) - starts[rows_sample]
-    K_samples = np.vstack((np.hstack((grid.Zu, -S_con)), np.append(grid.Cu, -S_con[-1])))
+    # ZMP rows: per sample, 4 sole rows (single or transfer) or the hull's rows, from the
+    # table [sole rows of each foot; transfer rows; hull rows]
+    hull_first = [4 * (nf + len(transfers))]
+    for polygon in plan.hulls:
+        hull_first.append(hull_first[-1] + len(polygon))
+    rows_sample: list[int] = []
+    rows_source: list[int] = []
+    for j, (foot, hull) in enumerate(zip(plan.foot, plan.hull, strict=True)):
+        if hull >= 0:
+            first, count = hull_first[hull], len(plan.hulls[hull])
+        elif j in transfers:
+            first, count = 4 * (nf + transfers.index(j)), 4
+        else:
+            first, count = 4 * foot, 4
+        rows_sample += [j] * count
+        rows_source += range(first, first + count)
     if terminal:
-        last = rows_sample == n - 1
-        rows_source = np.concatenate((rows_source, rows_source[last]))
-        rows_sample = np.concatenate((rows_sample, np.full(int(last.sum()), n)))
+        last = [source for j, source in zip(rows_sample, rows_source, strict=True) if j == n - 1]
+        rows_sample += [n] * len(last)
+        rows_source += last
+    rows_sample_array = np.array(rows_sample, dtype=np.intp)
+    KK = np.empty((len(rows_sample), 2 * half))
+    KK[:, :n] = grid.Zu_c[rows_sample_array]
+    np.negative(S_con[rows_sample_array], out=KK[:, n:half])
+    KK[:, half:] = KK[:, :half]
     terms = _PatternTerms(
-        m=m, P=P, Q=Q, r_foot=np.where(centred[:, None], 0.0, shares), centred=np.nonzero(centred)[0],
-        rows_sample=rows_sample, rows_source=rows_source, K=K_samples[rows_sample],
-        transfers=tuple(transfers.tolist()),
+        m=m, P=P, Q=Q, r_foot=r_foot, centred=tuple(j for j, c in enumerate(plan.centre) if c is not None),
+        rows_sample=rows_sample_array, rows_source=np.array(rows_source, dtype=np.intp),
+        Zc_rows=grid.Zc[rows_sample_array], KK=KK, transfers=tuple(transfers),
+        inverse_factor=_block_inverse_factor(grid, H_EF, H_FF, scale),
     )  # fmt: skip
-    for array in (P, Q, terms.r_foot, terms.centred, rows_sample, rows_source, terms.K):
+    for array in (P, Q, r_foot, terms.rows_sample, terms.rows_source, terms.Zc_rows, KK):
         array.flags.writeable = False
     return terms
+
+
+def _block_inverse_factor(
+    grid: _GridTerms, H_EF: np.ndarray, H_FF: np.ndarray, scale: float
+) -> np.ndarray | None:
+    """``L^-1`` with ``P = L L'`` for the pattern's ``P`` (block diagonal, one block per axis).
+
+    From the grid's factor of ``H_EE`` and the Schur complement of the footstep block:
+    ``L = [[L_E, 0], [C', L_S]]`` with ``C = L_E^-1 H_EF`` and ``L_S L_S' = H_FF - C' C``.
+    None when a factor does not exist (``P`` not positive definite).
+    """
+    inverse_E = grid.H_EE_inverse_factor
+    if inverse_E is None:
+        return None
+    n, m = H_EF.shape
+    half = n + m
+    block = np.zeros((half, half))
+    block[:n, :n] = inverse_E
+    if m:
+        C = inverse_E @ H_EF
+        inverse_S = _inverse_factor(H_FF - C.T @ C)
+        if inverse_S is None:
+            return None
+        block[n:, n:] = inverse_S
+        block[n:, :n] = -(inverse_S @ C.T) @ inverse_E
+    block /= math.sqrt(scale)
+    out = np.zeros((2 * half, 2 * half))
+    out[:half, :half] = block
+    out[half:, half:] = block
+    out.flags.writeable = False
+    return out
 
 
 @lru_cache(maxsize=256)
@@ -624,16 +740,14 @@ def build_qp(
     pt = _pattern_terms(grid, plan.pattern, terminal_capture)
     n = grid.n
     variables = plan.variables
-    C = np.array(((*c_x, zmp_offset[0]), (*c_y, zmp_offset[1]))).T  # (4, 2): the augmented states
-
-    # the residuals the gradient maps: [V0 - v_ref; Z0 - r; xdd_0], (2 N + 1, 2)
-    residuals = np.empty((2 * n + 1, 2))
+    C = np.array(((c_x[0], c_y[0]), (c_x[1], c_y[1]), (c_x[2], c_y[2]), zmp_offset))  # (4, 2)
+    # the residuals the gradient maps: [V0 - v_ref; Z0 - r; xdd_0], (2 N + 1, 2); the
+    # differences taken first, as small as the tracking errors
+    residuals = grid.residual_map @ C
     v0 = residuals[:n]
-    np.matmul(grid.Vs, C, out=v0)
     if grid.window is not None and (k := len(grid.window.t_past)):
         v0[:k] -= past_com(grid.window.t_past) / grid.window.window
     v0 -= v_ref
-    points = grid.Zc @ C  # the CoP at the samples and the capture point at the last one
     # the soles: reference points (rotated sole centre, plus the pose when known), table rows
     scx, scy = sole_centre
     single_margin = margin if sole_margin is None else sole_margin
@@ -643,35 +757,22 @@ def build_qp(
     table = []  # flat: (n_x, n_y, b) per row
     for f in plan.feet:
         c, s = math.cos(f.yaw), math.sin(f.yaw)
-        if f.pose is None:
+        pose = f.pose
+        if pose is None:
             ref_points.append((c * scx - s * scy, s * scx + c * scy))
             table += (c, s, b0, -c, -s, b1, -s, c, b2, s, -c, b3)
         else:
-            px, py = f.pose.x, f.pose.y
+            px, py = pose.x, pose.y
             ref_points.append((c * scx - s * scy + px, s * scx + c * scy + py))
             cx, sy, sx, cy = c * px, s * py, s * px, c * py
-            table += (
-                c,
-                s,
-                b0 + (cx + sy),
-                -c,
-                -s,
-                b1 + (-cx - sy),
-                -s,
-                c,
-                b2 + (-sx + cy),
-                s,
-                -c,
-                b3 + (sx - cy),
-            )
+            table += (c, s, b0 + (cx + sy), -c, -s, b1 + (-cx - sy))
+            table += (-s, c, b2 + (-sx + cy), s, -c, b3 + (sx - cy))
     for j in pt.transfers:
         table += _transfer_rows(plan, j, sole, margin)
-    r = residuals[n : 2 * n]
-    np.matmul(pt.r_foot, ref_points, out=r)
-    if len(pt.centred):
-        r[pt.centred] += [plan.centre[j] for j in pt.centred.tolist()]
-    np.subtract(points[:n], r, out=r)
-    residuals[2 * n] = C[2]
+    r = pt.r_foot @ ref_points
+    if pt.centred:
+        r[pt.centred,] += [plan.centre[j] for j in pt.centred]
+    residuals[n : 2 * n] -= r
     q = (pt.Q @ residuals).T.ravel()
     rows = np.array(table).reshape(-1, 3)
     if plan.hulls:
@@ -682,16 +783,18 @@ def build_qp(
     region_index, region_values, region_h = _region_rows(steps, variables, support_pose, region, n)
     count = len(rows)
     G = np.zeros((count + len(region_h), 2 * (n + pt.m)))
-    np.multiply(normals[:, :, None], pt.K[:, None, :], out=G[:count].reshape(count, 2, -1))
+    np.multiply(normals.repeat(n + pt.m, axis=1), pt.KK, out=G[:count])
     h = np.empty(count + len(region_h))
-    offsets = np.einsum("ij,ij->i", normals, points.take(pt.rows_sample, axis=0))
-    np.subtract(rows[:, 2], offsets, out=h[:count])
+    offsets = pt.Zc_rows @ C
+    offsets *= normals
+    np.subtract(rows[:, 2], offsets.sum(axis=1), out=h[:count])
     if region_h:
         np.put(G[count:], region_index, region_values)
         h[count:] = region_h
     return HerdtQp(
         P=pt.P.copy(), q=q, G=G, h=h, intervals=intervals, c_x=c_x, c_y=c_y, plan=plan, steps=steps,
         variables=variables, support_pose=support_pose, v_ref=v_ref, zeta=zeta, P_key=pt,
+        P_factor=pt.inverse_factor,
     )  # fmt: skip
 
 

@@ -58,8 +58,9 @@ def preview_reference(body: Pose2, goal: Pose2, intervals: tuple[float, ...], p:
     """The saturated goal law previewed over the sample intervals (module docstring).
 
     A recursion over the intervals (each one's velocity depends on where the previous ones
-    led and on the previewed yaw, through the saturation), in plain floats; what depends on
-    the grid only is cached.
+    led and on the previewed yaw, through the saturation), in plain floats with
+    :func:`saturate_body` inlined (the same operations, so the same values); what depends
+    on the grid only is cached.
     """
     decays, turns, times = _preview_grid(intervals, p.position_gain, p.yaw_gain)
     fwd, back, lat = p.max_forward_speed, p.max_backward_speed, p.max_lateral_speed
@@ -67,12 +68,26 @@ def preview_reference(body: Pose2, goal: Pose2, intervals: tuple[float, ...], p:
     gx, gy = goal.x, goal.y
     goal_yaw = yaw + wrap_angle(goal.yaw - yaw)
     w_max = p.max_turn_rate
+    cos, sin = math.cos, math.sin
     v = []
     yaws = [yaw]
-    for d, decay, turn in zip(intervals, decays, turns, strict=True):
-        vx, vy = saturate_body((gx - x) * decay / d, (gy - y) * decay / d, yaw, fwd, back, lat)
-        w = (goal_yaw - yaw) * turn / d
-        w = max(-w_max, min(w_max, w))
+    for j, d in enumerate(intervals):
+        decay = decays[j]
+        vx, vy = (gx - x) * decay / d, (gy - y) * decay / d
+        c, s = cos(yaw), sin(yaw)
+        f, l = c * vx + s * vy, -s * vx + c * vy
+        scale = 1.0
+        limit = fwd if f > 0.0 else back
+        if abs(f) > limit:
+            scale = limit / abs(f)
+        if abs(l) > lat and lat / abs(l) < scale:
+            scale = lat / abs(l)
+        vx, vy = vx * scale, vy * scale
+        w = (goal_yaw - yaw) * turns[j] / d
+        if w > w_max:
+            w = w_max
+        elif w < -w_max:
+            w = -w_max
         x, y, yaw = x + vx * d, y + vy * d, yaw + w * d
         v.append((vx, vy))
         yaws.append(yaw)

@@ -20,6 +20,7 @@ from controllers.mpc.herdt.problem import (
     StepPreview,
     SupportPlan,
     build_qp,
+    prepare_grid,
     window_reference,
 )
 from controllers.mpc.herdt.reference import Reference, preview_reference
@@ -77,9 +78,14 @@ class HerdtMpc(LocomotionStage):
         self.backend = make_backend(p.solver, p.qp_eps, p.qp_max_iter)
         self._lipm = LipmStepper(self.zeta, dt)
         self.sub_timings_ns = {"qp": 0, "qp_build": 0}
-        # the grid's intervals, by the cycles to its first sample
-        self._intervals: dict[int, tuple[float, ...]] = {}
-        self._last_times: tuple[np.ndarray, np.ndarray] | None = None  # see _cycles_ago
+        # the grid's intervals, by the cycles to its first sample, and what depends on them
+        # alone, computed here for every first interval
+        self._intervals = {gap: self._grid_intervals(gap) for gap in range(1, self.k_T + 1)}
+        weights = (p.weight_velocity, p.weight_zmp, p.weight_jerk)
+        for intervals in self._intervals.values():
+            for window in {None, self._velocity_window(WALK)}:
+                prepare_grid(intervals, robot.zeta, p.sampling_period, weights, window)
+        self._cycles: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # see _cycles_ago
         self._layouts: dict[tuple[int, int, int], _Layout] = {}  # see _support_layout
         self._reset_state()
 
@@ -125,13 +131,13 @@ class HerdtMpc(LocomotionStage):
         self._trunk_yaw = obs.T_world_body.yaw
 
     def _cycles_ago(self, t: np.ndarray) -> np.ndarray:
-        """Cycles from each time ``t <= 0`` s to now, at most the rings' (the last read-only t is kept)."""
-        last = self._last_times
-        if last is not None and last[0] is t:
-            return last[1]
+        """Cycles from each ``t <= 0`` s to now, at most the rings' (kept for the grids' read-only ``t``)."""
+        known = self._cycles.get(id(t))
+        if known is not None and known[0] is t:
+            return known[1]
         cycles = np.minimum(np.rint(-t / self.dt).astype(int), self._history.size - 1)
         if not t.flags.writeable:  # the grid's cached times: asked again at the next solves
-            self._last_times = (t, cycles)
+            self._cycles[id(t)] = (t, cycles)
         return cycles
 
     def _past_reference(self, t: np.ndarray) -> np.ndarray:
@@ -322,12 +328,19 @@ class HerdtMpc(LocomotionStage):
         rel = k - self._origin
         first = (rel // self.k_T + 1) * self.k_T
         grid = [self._origin + first + j * self.k_T for j in range(self.params.horizon)]
-        gap = first - rel  # cycles to the first sample: the grid's intervals follow from it
-        intervals = self._intervals.get(gap)
-        if intervals is None:
-            intervals = tuple((b - a) * self.dt for a, b in zip([k, *grid[:-1]], grid, strict=True))
-            self._intervals[gap] = intervals
-        return grid, intervals
+        return grid, self._intervals[first - rel]  # the intervals follow from the cycles to the first sample
+
+    def _grid_intervals(self, gap: int) -> tuple[float, ...]:
+        """The intervals [s] of a grid whose first sample is ``gap`` cycles away (``_grid``)."""
+        cycles = [gap] + [self.k_T] * (self.params.horizon - 1)
+        return tuple(c * self.dt for c in cycles)
+
+    def _velocity_window(self, mode: str) -> float | None:
+        """The window [s] of the ``mean`` velocity term in ``mode``, None for the instantaneous velocity."""
+        p = self.params
+        if mode == WALK and p.velocity_tracking == "mean":
+            return p.velocity_window_steps * (self.k_ds + self.k_ss) * self.dt
+        return None
 
     def _foot_yaws(self, ref: Reference, grid: list[int], k: int) -> list[StepPreview]:
         """Previewed footsteps landing within the horizon, with their yaws (before the QP)."""
@@ -472,10 +485,9 @@ class HerdtMpc(LocomotionStage):
             steps = self._foot_yaws(ref, grid, k)
             plan = self._support_plan(grid, steps)
             support_pose = self._support_pose
-        window = None
+        window = self._velocity_window(self._mode)
         tracked_v = ref_v
-        if self._mode == WALK and p.velocity_tracking == "mean":
-            window = p.velocity_window_steps * (self.k_ds + self.k_ss) * self.dt
+        if window is not None:
             tracked_v = window_reference(intervals, ref_v, window, self._past_reference)
         qp = build_qp(
             velocity_window=window,
@@ -513,21 +525,26 @@ class HerdtMpc(LocomotionStage):
         if plan is None:
             return None
         if grid == plan.boundaries:  # re-planning within the same samples: the plan's own jerks
-            ux, uy = plan.ux, plan.uy
+            if qp.variables == plan.variables:  # and footsteps: the offsets move by the first one's change
+                return qp.shifted(plan.x, plan.u[:, 0])
+            u = plan.u
         elif grid[:-1] == plan.boundaries[1:]:  # one sample on: the plan's jerks after its first, then 0
-            ux, uy = np.append(plan.ux[1:], 0.0), np.append(plan.uy[1:], 0.0)
+            u = np.zeros_like(plan.u)
+            u[:, :-1] = plan.u[:, 1:]
         else:
-            ux, uy = np.array([plan.jerk((a + b) // 2) for a, b in zip([k, *grid[:-1]], grid, strict=True)]).T
-        poses = [plan.footsteps.get(number, self._support_pose) for number in qp.variables]
-        f = np.array([(pose.x, pose.y) for pose in poses]).reshape(-1, 2).T
-        return qp.variables_from(ux, uy, f[0], f[1])
+            u = np.array([plan.jerk((a + b) // 2) for a, b in zip([k, *grid[:-1]], grid, strict=True)]).T
+        footsteps, support = plan.footsteps, self._support_pose
+        poses = [footsteps.get(number, support) for number in qp.variables]
+        return qp.variables_from_array(u, [pose.x for pose in poses], [pose.y for pose in poses])
 
     def _solve(self, obs: Observation, goal: Pose2, k: int) -> None:
         clock = time.perf_counter_ns
         t0 = clock()
         qp, grid = self._build(obs, goal, k)
         t1 = clock()
-        outcome: QpOutcome = self.backend.solve(qp.P, qp.q, qp.G, qp.h, qp.x0, P_key=qp.P_key)
+        outcome: QpOutcome = self.backend.solve(
+            qp.P, qp.q, qp.G, qp.h, qp.x0, P_key=qp.P_key, P_factor=qp.P_factor
+        )
         self.sub_timings_ns["qp_build"] = t1 - t0
         self.sub_timings_ns["qp"] = outcome.solve_time_ns
         st = self._stats
@@ -546,8 +563,8 @@ class HerdtMpc(LocomotionStage):
                     "time_us": round(outcome.solve_time_ns / 1e3, 2),
                 })  # fmt: skip
             return
-        ux, uy, poses = qp.unpack(outcome.x)
-        self._plan = _Plan(grid, ux, uy, poses, outcome.x, qp.variables, qp.n_jerk, qp.v_preview)
+        poses = qp.footsteps(outcome.x)
+        self._plan = _Plan(grid, qp.jerk_array(outcome.x), poses, qp.v_preview, outcome.x, qp.variables)
         self._init_reference(obs)
         if self._mode == WALK and not self._frozen:
             target = poses.get(self._stats.touchdowns + 1)
