@@ -6,9 +6,10 @@ Printed per stack: the locomotion stage's compute per cycle (median, p99, max ov
 cycle of the runs) and the ratio of each figure to ``rail-zmp``'s in the same run (rail-zmp
 always runs, as the baseline), and whether each scenario ended without a fall at its goal.
 Then, for ``herdt-mpc`` per back-end, over the cycles that solved a QP: the QP solve
-(``sub_timings_ns["qp"]``), the QP build (``["qp_build"]``) and the whole solve cycle (the
-locomotion stage's time on those cycles), as median and p99; the solve cycle over the solve
-(medians); and the solve cycle in rail-zmp cycles (medians).
+(``sub_timings_ns["qp"]``), the QP build (``["qp_build"]``), the whole solve cycle (the
+locomotion stage's time on those cycles) and the rest of it (the solve cycle less the solve,
+cycle by cycle: the Python work around the solve), as median and p99; the solve cycle over
+the solve (medians); and the solve cycle in rail-zmp cycles (medians).
 
     python benchmarks/bench_stacks.py [--plant lipm] [--replan 0.1] [--only NAME ...]
         [--scenarios paper_a ...] [--duration S]
@@ -74,6 +75,7 @@ class Row:
     qp: list[np.ndarray] = field(default_factory=list)  # on the cycles that solved: the solve
     build: list[np.ndarray] = field(default_factory=list)  # the build
     solve_cycle: list[np.ndarray] = field(default_factory=list)  # the whole cycle
+    around: list[np.ndarray] = field(default_factory=list)  # the whole cycle less the solve
     outcome: list[str] = field(default_factory=list)
 
     def add(self, timings_ns: dict[str, np.ndarray]) -> None:
@@ -85,6 +87,7 @@ class Row:
             self.qp.append(timings_ns["qp"][solved] / 1e3)
             self.build.append(timings_ns["qp_build"][solved] / 1e3)
             self.solve_cycle.append(loco[solved])
+            self.around.append(loco[solved] - self.qp[-1])
 
 
 def _stats(parts: list[np.ndarray]) -> tuple[float, float] | None:
@@ -147,10 +150,11 @@ def main() -> None:
     print(f"herdt-mpc per QP back-end, the cycles that solved (replan_period {replan}) [us, median / p99]")
     print(
         f"{'stack':24s} {'solves':>6s}   {'QP solve':>19s}   {'QP build':>19s}   {'solve cycle':>19s}"
-        f"   {'cycle/solve':>11s}   {'x ' + BASELINE:>11s}"
+        f"   {'cycle - solve':>19s}   {'cycle/solve':>11s}   {'x ' + BASELINE:>11s}"
     )
     for row in mpc:
         qp, build, cycle = _stats(row.qp), _stats(row.build), _stats(row.solve_cycle)
+        around = _stats(row.around)
         if qp is None:
             print(f"{row.label:24s} {0:6d}   (no solve)")
             continue
@@ -159,7 +163,8 @@ def main() -> None:
         in_base = f"{cycle[0] / base_figures[0]:11.1f}" if base_figures else f"{'-':>11s}"
         print(
             f"{row.label:24s} {solves:6d}   {qp[0]:8.1f} / {qp[1]:8.1f}   {build[0]:8.1f} / {build[1]:8.1f}"
-            f"   {cycle[0]:8.1f} / {cycle[1]:8.1f}   {per_solve}   {in_base}"
+            f"   {cycle[0]:8.1f} / {cycle[1]:8.1f}   {around[0]:8.1f} / {around[1]:8.1f}"
+            f"   {per_solve}   {in_base}"
         )
 
 

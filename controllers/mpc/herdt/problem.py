@@ -120,11 +120,8 @@ class SupportPlan:
     pattern: _Pattern = field(init=False)
 
     def __post_init__(self) -> None:
-        feet = self.feet
-        used = set(self.foot) | set(self.previous)
-        variables = tuple(sorted({feet[i].index for i in used if i >= 0 and feet[i].pose is None}))
-        col = {index: i for i, index in enumerate(variables)}
-        columns = tuple(col.get(f.index, -1) if f.pose is None else -1 for f in feet)
+        numbers = tuple(-1 if f.pose is not None else f.index for f in self.feet)
+        variables, columns = _plan_columns(self.foot, self.previous, numbers)
         object.__setattr__(self, "variables", variables)
         object.__setattr__(self, "columns", columns)
         object.__setattr__(self, "pattern", _Pattern(self))
@@ -161,6 +158,17 @@ class SupportPlan:
                 self.foot, self.previous, self.share, self.hull, self.centre, strict=True
             )
         )
+
+
+@lru_cache(maxsize=4096)
+def _plan_columns(
+    foot: tuple[int, ...], previous: tuple[int, ...], numbers: tuple[int, ...]
+) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """A plan's ``variables`` and ``columns`` from its soles' footstep numbers (-1: known) (cached)."""
+    used = set(foot) | set(previous)
+    variables = tuple(sorted({numbers[i] for i in used if i >= 0 and numbers[i] >= 0}))
+    col = {number: i for i, number in enumerate(variables)}
+    return variables, tuple(col.get(number, -1) if number >= 0 else -1 for number in numbers)
 
 
 class _Pattern:
@@ -854,7 +862,9 @@ def _region_rows(
         block of ``G`` and their values, and the rows' right-hand sides.
     """
     col = {index: i for i, index in enumerate(variables)}
-    hp = _halfplane_rows(tuple(tuple(v) for v in region))
+    if not (isinstance(region, tuple) and isinstance(region[0], tuple)):
+        region = tuple(tuple(v) for v in region)
+    hp = _halfplane_rows(region)
     layout = []
     values: list[float] = []
     h: list[float] = []

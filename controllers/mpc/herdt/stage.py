@@ -54,7 +54,8 @@ class HerdtMpc(LocomotionStage):
             0.5 * (robot.sole.x_min + robot.sole.x_max),
             0.5 * (robot.sole.y_min + robot.sole.y_max),
         )
-        self.region = p.step_region if p.step_region is not None else robot.step_region
+        region = p.step_region if p.step_region is not None else robot.step_region
+        self.region = tuple((float(x), float(y)) for x, y in region)
         self.yaw_range = p.step_yaw_range if p.step_yaw_range is not None else robot.step_yaw_range
         self.swing_height = robot.swing_height if p.swing_height is None else p.swing_height
         cycles = {}
@@ -87,6 +88,8 @@ class HerdtMpc(LocomotionStage):
                 prepare_grid(intervals, robot.zeta, p.sampling_period, weights, window)
         self._cycles: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # see _cycles_ago
         self._layouts: dict[tuple[int, int, int], _Layout] = {}  # see _support_layout
+        self._touchdowns: dict[tuple[int, int, int], np.ndarray] = {}  # see _touchdown_times
+        self._last_hull: tuple[Pose2, Pose2, tuple[tuple[float, float], ...]] | None = None  # see _hull
         self._reset_state()
 
     # -- bookkeeping -------------------------------------------------------------------
@@ -208,9 +211,6 @@ class HerdtMpc(LocomotionStage):
             zx, zy = applied[0] + self._zmp_lead[0], applied[1] + self._zmp_lead[1]
         z2 = self.zeta * self.zeta
         return (x, vx, z2 * (x - zx)), (y, vy, z2 * (y - zy))
-
-    def _init_reference(self, obs: Observation) -> None:
-        self._cx, self._cy = self._restart_state(obs)
 
     def _fold_in(self, com: ComState) -> None:
         """The stabilizer's COM state: a reference is followed every cycle, the measured state at solves."""
@@ -344,22 +344,10 @@ class HerdtMpc(LocomotionStage):
 
     def _foot_yaws(self, ref: Reference, grid: list[int], k: int) -> list[StepPreview]:
         """Previewed footsteps landing within the horizon, with their yaws (before the QP)."""
-        lo, hi = self.yaw_range
-        touchdowns = []
-        origin = self._origin
-        end = grid[-1]
-        i = 0
-        while True:
-            _, length = self._step_cycles(i)
-            touchdown = origin + length
-            if touchdown >= end:
-                break
-            touchdowns.append(touchdown)
-            origin = touchdown
-            i += 1
-        if not touchdowns:
+        times = self._touchdown_times(k - self._origin, grid[-1] - self._origin)
+        if not len(times):
             return []
-        times = [(touchdown - k) * self.dt for touchdown in touchdowns]
+        lo, hi = self.yaw_range
         yaw_refs = np.interp(times, ref.times, ref.yaw).tolist()
         steps: list[StepPreview] = []
         prev_yaw = self._support_pose.yaw
@@ -378,6 +366,25 @@ class HerdtMpc(LocomotionStage):
             foot = foot.other
         return steps
 
+    def _touchdown_times(self, now: int, end: int) -> np.ndarray:
+        """Times [s] from now of the touchdowns before the last sample (cycles from the step's start;
+        cached on them and the current double support)."""
+        key = (now, end, self._ds_cycles)
+        times = self._touchdowns.get(key)
+        if times is None:
+            touchdowns = []
+            origin = i = 0
+            while True:
+                _, length = self._step_cycles(i)
+                origin += length
+                if origin >= end:
+                    break
+                touchdowns.append(origin)
+                i += 1
+            times = self._touchdowns[key] = np.array([(t - now) * self.dt for t in touchdowns])
+            times.flags.writeable = False
+        return times
+
     def _support_plan(self, grid: list[int], steps: list[StepPreview]) -> SupportPlan:
         """What holds the ZMP at each walking sample (module docstring, :meth:`_support_layout`)."""
         key = (grid[0] - self._origin, self._ds_cycles, len(steps))
@@ -392,7 +399,7 @@ class HerdtMpc(LocomotionStage):
         hulls = ()
         centre: tuple[tuple[float, float] | None, ...] = (None,) * len(grid)
         if hull[0] == 0:  # the current double support holds the first samples
-            hulls = (support_polygon(self._support_pose, self.placed[self._swing], self.sole),)
+            hulls = (self._hull(self._support_pose, self.placed[self._swing]),)
             if self.params.double_support == "transfer":
                 (x0, y0), (x1, y1) = self._transfer_ends()
                 centre = tuple(
@@ -449,9 +456,18 @@ class HerdtMpc(LocomotionStage):
             previous=(-1,) * n,
             share=(1.0,) * n,
             hull=(0,) * n,
-            hulls=(support_polygon(left, right, self.sole),),
+            hulls=(self._hull(left, right),),
             centre=(centre,) * n,
         )
+
+    def _hull(self, a: Pose2, b: Pose2) -> tuple[tuple[float, float], ...]:
+        """The hull of the soles at ``a`` and ``b`` (the last one kept: the feet stay put for a while)."""
+        last = self._last_hull
+        if last is not None and last[0] == a and last[1] == b:
+            return last[2]
+        hull = support_polygon(a, b, self.sole)
+        self._last_hull = (a, b, hull)
+        return hull
 
     def _transfer_ends(self) -> tuple[tuple[float, float], tuple[float, float]]:
         """Where the ZMP reference of the current double support starts and ends (``_transfer_centre``)."""
@@ -565,7 +581,7 @@ class HerdtMpc(LocomotionStage):
             return
         poses = qp.footsteps(outcome.x)
         self._plan = _Plan(grid, qp.jerk_array(outcome.x), poses, qp.v_preview, outcome.x, qp.variables)
-        self._init_reference(obs)
+        self._cx, self._cy = qp.c_x, qp.c_y  # the reference restarts where the plan does
         if self._mode == WALK and not self._frozen:
             target = poses.get(self._stats.touchdowns + 1)
             if target is not None:
