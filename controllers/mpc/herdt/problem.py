@@ -29,18 +29,24 @@ with the region's rows mirrored for a right foot.
 Build (what a real-time implementation computes once, and what per solve):
 
 - *grid terms* (:func:`_grid_terms`, cached on the intervals, ``zeta``, the sampling period,
-  the weights and the velocity window): ``T, t``, ``Zu, Zs``, ``Vu, Vs``, the capture-point
-  rows, ``H_EE`` and the maps from residuals to the gradient; with ``mean`` the window's
-  interpolation between sample times and which samples' windows start before now;
+  the weights and the velocity window; the grid differs from one cycle to the next only by
+  its first interval, so the stage computes them for every first interval when it is built,
+  :func:`prepare_grid`): ``T, t``, ``Zu, Zs``, ``Vu, Vs``, the capture-point rows, ``H_EE``
+  and the inverse of its Cholesky factor, the map from the augmented state to the residuals
+  and the maps from residuals to the gradient; with ``mean`` the window's interpolation
+  between sample times and which samples' windows start before now;
 - *pattern terms* (:func:`_pattern_terms`, cached on the grid terms and the support pattern
   of a :class:`SupportPlan`: which sole holds which sample with which share, which samples a
   hull or a transfer holds, which have a reference override): ``S``, ``S'``, the whole
-  scaled ``P`` and its scale, the gradient maps, the ZMP rows' layout and their rows
-  ``K_j`` on the variables;
-- per solve: the constant terms ``Zs c``, ``Vs c`` (and the past COM positions in the
-  window), the reference ``r0``, the gradient ``q``, the sole normals rotated by the
-  previewed yaws (one table row per sole, gathered for every single-sole sample; a transfer
-  sample's rows one by one), the right-hand side ``h`` and the footstep-region rows.
+  scaled ``P``, its scale and the inverse ``L^-1`` of its Cholesky factor (from ``H_EE``'s
+  and the footstep block's Schur complement, :func:`_block_inverse_factor`: what the DAQP
+  back-end works with), the gradient maps, the ZMP rows' layout and their rows ``K_j`` on
+  the variables (twice, one copy per axis);
+- per solve: the residuals ``[V0 - v_ref; Z0 - r; xdd_0]`` (one product with the augmented
+  state, the past COM positions in the window, the reference ``r0``), the gradient ``q``,
+  the sole normals rotated by the previewed yaws (one table row per sole, gathered for every
+  single-sole sample; a transfer sample's rows one by one), ``G`` as the normals times
+  ``[K_j, K_j]``, the right-hand side ``h`` and the footstep-region rows.
 
 The pre-optimisation build (one loop over the samples, everything rebuilt per solve) is
 kept as ``tests/controllers/mpc/reference_qp.py``; the tests pin this one against it.
