@@ -64,7 +64,9 @@ def test_slow_run_times_out_in_a_worker_process(tmp_path, faulty_stage):
         backend.close()
     (row,) = read_rows(tmp_path / "slow")
     assert row["outcome"] == "timeout" and "wall-clock limit of 0.5 s" in row["reason"]
-    assert elapsed < 10.0
+    # left to run, the 2.8 s of sleeping cycles take 56 s; a worker's start (imports) takes
+    # several seconds on a loaded two-core machine
+    assert elapsed < 30.0
 
 
 def test_killed_bench_resumes_without_duplicates(tmp_path):
