@@ -7,7 +7,8 @@ the bench copies into ``suites/<name>.json``:
   :data:`workbench.report.tables.METRICS`);
 - ``xy_scenario``: scenario whose kept traces give the x-y and ZMP plots per stack;
 - ``success_map = { x, y }``: grid paths of the goal-change success map;
-- ``push_envelope = { magnitude, direction, phase }``: grid paths of the push sweep;
+- ``push_envelope = { magnitude, direction, phase, by }``: grid paths of the push sweep
+  (``by``, optional: one envelope per value of that path, e.g. ``stabilizer.kind``);
 - ``timing = true``: timing tables, ratios to rail-zmp and distributions;
 - ``responsiveness = true``: reaction-delay table and plot.
 """
@@ -147,7 +148,11 @@ def _suite_blocks(data: ResultsData, suite: SuiteData, out: Path, animations: bo
             blocks.append(Figure(f"{suite.name}: outcome per change time and second goal, per stack", path))
     push = hints.get("push_envelope")
     if isinstance(push, dict) and {"magnitude", "direction"} <= set(push):
-        envelope = tables.push_envelope(suite, push["magnitude"], push["direction"], push.get("phase"))
+        if push.get("by") is not None:
+            _check_grid_paths(suite, "push_envelope", push["by"])
+        envelope = tables.push_envelope(
+            suite, push["magnitude"], push["direction"], push.get("phase"), push.get("by")
+        )
         blocks.append(tables.push_table(suite, envelope))
         path = figures.push_figure(suite, envelope, out)
         if path is not None:

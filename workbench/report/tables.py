@@ -277,13 +277,25 @@ def timing_ratio_table(suite: SuiteData, baseline: str = BASELINE_STACK) -> Tabl
 
 
 def push_envelope(
-    suite: SuiteData, magnitude: str, direction: str, phase: str | None
+    suite: SuiteData, magnitude: str, direction: str, phase: str | None, by: str | None = None
 ) -> dict[tuple[str, str], dict[float, float]]:
     """Per (stack, plant), per direction [deg]: the largest impulse [N s] survived at every
-    phase, with every smaller impulse survived too (0 when the smallest already falls)."""
+    phase, with every smaller impulse survived too (0 when the smallest already falls).
+
+    ``by``: a further grid path (``stabilizer.kind``) whose values get an envelope each, the
+    stack labelled ``stack, kind = value`` (its last component).
+    """
     out: dict[tuple[str, str], dict[float, float]] = {}
+    groups: dict[tuple[str, str], list[dict]] = {}
     for stack, plant in suite.pairs():
-        group = [r for r in suite.rows if (r["stack"], r["plant"]) == (stack, plant)]
+        for r in suite.rows:
+            if (r["stack"], r["plant"]) != (stack, plant):
+                continue
+            name = stack
+            if by is not None:
+                name = f"{stack}, {by.rsplit('.', 1)[-1]} = {(r['params'] or {}).get(by)}"
+            groups.setdefault((name, plant), []).append(r)
+    for (stack, plant), group in groups.items():
         by_dir: dict[float, dict[float, bool]] = {}
         for r in group:
             params = r["params"] or {}

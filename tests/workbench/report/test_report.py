@@ -196,3 +196,26 @@ def test_every_committed_report_references_only_existing_files():
     for page in pages:
         for ref in referenced_files(page):
             assert (page.parent / ref).exists(), (page, ref)
+
+
+def test_push_envelope_by_a_grid_path_gives_one_envelope_per_value():
+    """push_envelope(by=...): each stabilizer kind its own envelope, labelled with its value."""
+    from workbench.report.data import SuiteData
+    from workbench.report.tables import push_envelope
+
+    def row(kind, direction, magnitude, survived):
+        params = {"stabilizer.kind": kind, "push.direction": direction, "push.magnitude": magnitude}
+        return {"stack": "rail-zmp", "plant": "pybullet", "params": params, "success": survived}
+
+    rows = (
+        row("blend", 0.0, 0.4, True), row("blend", 0.0, 0.8, True), row("blend", 0.0, 1.2, False),
+        row("dcm", 0.0, 0.4, True), row("dcm", 0.0, 0.8, False), row("dcm", 0.0, 1.2, True),
+    )  # fmt: skip
+    suite = SuiteData("kinds", {}, rows)
+    assert push_envelope(suite, "push.magnitude", "push.direction", None, "stabilizer.kind") == {
+        ("rail-zmp, kind = blend", "pybullet"): {0.0: 0.8},
+        ("rail-zmp, kind = dcm", "pybullet"): {0.0: 0.4},  # 1.2 survived, but not every smaller one
+    }
+    assert push_envelope(suite, "push.magnitude", "push.direction", None) == {
+        ("rail-zmp", "pybullet"): {0.0: 0.4}
+    }
