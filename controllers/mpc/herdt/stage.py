@@ -38,6 +38,12 @@ _Ints = tuple[int, ...]
 _Layout = tuple[_Ints, _Ints, tuple[float, ...], _Ints, tuple[float | None, ...]]
 
 
+PREPARED_GRIDS_MAX = 200
+"""Grids (first intervals, in cycles) prepared when the stage is built, at most (the caches hold 512)."""
+PREPARED_HORIZON_MAX = 64
+"""Longest horizon [samples] whose grids are prepared when the stage is built (memory: N^2 per grid)."""
+
+
 @LOCOMOTION_STAGES.register("herdt-mpc")
 class HerdtMpc(LocomotionStage):
     """Herdt et al. 2010 MPC: jerk LIPM, previewed footsteps as variables, velocity from the goal."""
@@ -80,12 +86,14 @@ class HerdtMpc(LocomotionStage):
         self._lipm = LipmStepper(self.zeta, dt)
         self.sub_timings_ns = {"qp": 0, "qp_build": 0}
         # the grid's intervals, by the cycles to its first sample, and what depends on them
-        # alone, computed here for every first interval
+        # alone, computed here for every first interval when that fits the grid caches
+        # (else each grid is computed at its first solve, and cached)
         self._intervals = {gap: self._grid_intervals(gap) for gap in range(1, self.k_T + 1)}
         weights = (p.weight_velocity, p.weight_zmp, p.weight_jerk)
-        for intervals in self._intervals.values():
-            for window in {None, self._velocity_window(WALK)}:
-                prepare_grid(intervals, robot.zeta, p.sampling_period, weights, window)
+        if self.k_T <= PREPARED_GRIDS_MAX and p.horizon <= PREPARED_HORIZON_MAX:
+            for intervals in self._intervals.values():
+                for window in {None, self._velocity_window(WALK)}:
+                    prepare_grid(intervals, robot.zeta, p.sampling_period, weights, window)
         self._cycles: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # see _cycles_ago
         self._layouts: dict[tuple[int, int, int], _Layout] = {}  # see _support_layout
         self._touchdowns: dict[tuple[int, int, int], np.ndarray] = {}  # see _touchdown_times
