@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from functools import lru_cache
 
+from controllers.params import ParameterError
 from controllers.types import Pose2
 from robots import Sole
 
@@ -95,6 +96,15 @@ def distance_outside(poly: Polygon, x: float, y: float) -> float:
     """Distance from (x, y) to ``poly``, 0 inside [m]."""
     px, py = project(poly, x, y)
     return math.hypot(px - x, py - y)
+
+
+def shrunk_sole(sole: Sole, margin: float, name: str) -> Sole:
+    """``sole`` shrunk by ``margin`` [m] on every side, an error naming ``name`` if nothing is left
+    (a margin of 0 gives ``sole`` itself)."""
+    m = margin
+    if not (sole.x_min + m < sole.x_max - m and sole.y_min + m < sole.y_max - m):
+        raise ParameterError(f"{name} = {m} m: leaves nothing of the {sole.length} x {sole.width} m sole")
+    return sole if m == 0.0 else Sole(sole.x_min + m, sole.x_max - m, sole.y_min + m, sole.y_max - m)
 
 
 def clip_to_sole(T_world_foot: Pose2, sole: Sole, x: float, y: float) -> Point:

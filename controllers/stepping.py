@@ -31,12 +31,12 @@ from typing import Any, ClassVar
 
 from controllers.base import ComStage, PlacedFeet
 from controllers.com.frames import TwoWorlds
-from controllers.geometry import clip_to_sole, in_sole, project, support_polygon
+from controllers.geometry import clip_to_sole, in_sole, project, shrunk_sole, support_polygon
 from controllers.lipm import LipmStepper
-from controllers.params import ParameterError, param
+from controllers.params import param
 from controllers.swing import SwingFoot
 from controllers.types import Command, ComState, Foot, FootstepPlan, Observation, Phase, Pose2, SteppingView
-from robots import RobotDescription, Sole
+from robots import RobotDescription
 
 STAND, DOUBLE, SWING = 0, 1, 2
 
@@ -62,12 +62,8 @@ class Stepping:
     ) -> None:
         self.robot = robot
         self.dt = dt
-        sole, m = robot.sole, zmp_margin
-        if not (2 * m < sole.x_max - sole.x_min and 2 * m < sole.y_max - sole.y_min):
-            raise ParameterError(
-                f"locomotion.zmp_margin = {m} m: leaves nothing of the {sole.length} x {sole.width} m sole"
-            )
-        self.sole = sole if m == 0.0 else Sole(sole.x_min + m, sole.x_max - m, sole.y_min + m, sole.y_max - m)
+        sole = robot.sole
+        self.sole = shrunk_sole(sole, zmp_margin, "locomotion.zmp_margin")
         self.full_sole = sole
         self.sole_centre_local = (
             0.5 * (robot.sole.x_min + robot.sole.x_max),

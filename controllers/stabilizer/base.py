@@ -98,14 +98,6 @@ class Stabilizer(Stage):
         self._momentum = (
             LegMomentum(robot, dt, params.momentum_filter_time) if params.momentum_gain > 0.0 else None
         )
-        m, sole = params.foot_damping_margin, robot.sole
-        if params.foot_damping_gain > 0.0 and not (
-            2 * m < sole.x_max - sole.x_min and 2 * m < sole.y_max - sole.y_min
-        ):
-            raise ParameterError(
-                f"stabilizer.foot_damping_margin = {m} m: leaves nothing of the "
-                f"{sole.length} x {sole.width} m sole"
-            )
         self._damping = (
             FootDamping(
                 robot,

@@ -24,9 +24,9 @@ from __future__ import annotations
 
 import math
 
-from controllers.geometry import clip_to_sole
+from controllers.geometry import clip_to_sole, shrunk_sole
 from controllers.types import Command, Foot, Observation
-from robots import GRAVITY, RobotDescription, Sole
+from robots import GRAVITY, RobotDescription
 
 
 class FootDamping:
@@ -52,8 +52,7 @@ class FootDamping:
         margin: float,
         filter_time: float,
     ) -> None:
-        sole = robot.sole
-        self.sole = Sole(sole.x_min + margin, sole.x_max - margin, sole.y_min + margin, sole.y_max - margin)
+        self.sole = shrunk_sole(robot.sole, margin, "stabilizer.foot_damping_margin")
         self.dt = dt
         self.gain = gain
         self.decay = 1.0 - min(1.0, dt / time_constant)

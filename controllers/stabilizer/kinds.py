@@ -22,12 +22,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from controllers.geometry import clip_to_sole, project, support_polygon
-from controllers.params import ParameterError, param
+from controllers.geometry import clip_to_sole, project, shrunk_sole, support_polygon
+from controllers.params import param
 from controllers.registry import STABILIZERS
 from controllers.stabilizer.base import Stabilizer, StabilizerParams
 from controllers.types import Command, ComState, Observation
-from robots import RobotDescription, Sole
+from robots import RobotDescription
 
 
 @STABILIZERS.register("measured")
@@ -158,12 +158,7 @@ class DcmStabilizer(Stabilizer):
 
     def __init__(self, params: DcmParams, robot: RobotDescription, dt: float) -> None:
         super().__init__(params, robot, dt)
-        m, sole = params.zmp_margin, robot.sole
-        if not (sole.x_min + m < sole.x_max - m and sole.y_min + m < sole.y_max - m):
-            raise ParameterError(
-                f"stabilizer.zmp_margin = {m} m: leaves nothing of the {sole.length} x {sole.width} m sole"
-            )
-        self._sole = Sole(sole.x_min + m, sole.x_max - m, sole.y_min + m, sole.y_max - m)
+        self._sole = shrunk_sole(robot.sole, params.zmp_margin, "stabilizer.zmp_margin")
         self._share = 1.0 if params.dcm_filter_time == 0.0 else min(1.0, dt / params.dcm_filter_time)
         self._ch, self._sh = math.cosh(self.zeta * dt), math.sinh(self.zeta * dt)
 
