@@ -2,8 +2,10 @@
 
 Prints, per stage, the median and p99 over every cycle of the three runs (lipm plant by
 default; on pybullet and mujoco also the physics step, the control cycle without it and
-the ratio of their medians), the footstep stage's cost on a cache miss (a full search, as
-after every goal change or touchdown), and each run's real-time factor.
+the ratio of their medians; where the plant and the IK time their libraries' calls, the
+part of the control cycle spent in them, which no leaner Python removes), the footstep
+stage's cost on a cache miss (a full search, as after every goal change or touchdown), and
+each run's real-time factor.
 
     python benchmarks/bench_rail_zmp.py [--repeat N] [--plant lipm|pybullet|mujoco]
 """
@@ -60,13 +62,21 @@ def main() -> None:
     print("per cycle, all cycles of all runs:")
     stages = (
         "footstep", "com", "footstep+com", "locomotion", "stabilizer",
-        "ik", "plant", "physics", "control", "cycle",
+        "ik", "ik_placo", "plant", "physics", "sim_io", "control", "cycle",
     )  # fmt: skip
     for stage in (s for s in stages if s in per_stage):
         print(f"  {stage:13s} {_stats(np.concatenate(per_stage[stage]))}")
     if "physics" in per_stage:
         control, physics = (np.median(np.concatenate(per_stage[s])) for s in ("control", "physics"))
         print(f"  control / physics (medians, the same runs): {control / physics:.2f}x")
+        library = [np.concatenate(per_stage[s]) for s in ("sim_io", "ik_placo") if s in per_stage]
+        if library:
+            floor = np.median(np.sum(library, axis=0))
+            print(
+                f"  of the control cycle, in the simulator's and PlaCo's calls: {floor:.1f} us median "
+                f"= {floor / physics:.2f}x physics; the rest (Python, pinocchio): "
+                f"{(control - floor) / physics:.2f}x"
+            )
     rail = VirtualRail(VirtualRailParams(), config.robot, config.dt)
     cold = []
     for goal, left, right in cold_inputs:

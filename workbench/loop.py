@@ -165,6 +165,9 @@ def _loop(config, plant, locomotion, stabilizer, ik, progress) -> RunResult:
     plant_sub = plant.sub_timings_ns  # e.g. the physics step inside plant.step
     plant_sub_names = tuple(plant_sub)
     t_plant_sub = {name: np.zeros(n, dtype=np.int64) for name in plant_sub_names}
+    ik_sub = ik.sub_timings_ns  # e.g. the IK library's own calls inside ik.solve
+    ik_sub_names = tuple(ik_sub)
+    t_ik_sub = {name: np.zeros(n, dtype=np.int64) for name in ik_sub_names}
     rows: list[tuple] = []
     footsteps: list[dict[str, Any]] = []
     pushes = list(scenario.pushes)
@@ -245,6 +248,8 @@ def _loop(config, plant, locomotion, stabilizer, ik, progress) -> RunResult:
             t_sub[name][k] = sub[name]
         for name in plant_sub_names:
             t_plant_sub[name][k] = plant_sub[name]
+        for name in ik_sub_names:
+            t_ik_sub[name][k] = ik_sub[name]
         cycles = k + 1
         t_cycle[k] = clock() - c0
         if progress is not None and obs.t >= next_report:
@@ -282,6 +287,8 @@ def _loop(config, plant, locomotion, stabilizer, ik, progress) -> RunResult:
     timings["cycle"] = t_cycle[:cycles]
     for name in plant_sub_names:
         timings[name] = t_plant_sub[name][:cycles]
+    for name in ik_sub_names:
+        timings[name] = t_ik_sub[name][:cycles]
     if "physics" in plant_sub:
         timings["control"] = timings["cycle"] - timings["physics"]  # the cycle without physics
     stats = {**locomotion.stats(), **stabilizer.stats(), **ik.stats(), **plant.stats()}

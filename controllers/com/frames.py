@@ -32,6 +32,7 @@ from controllers.base import PlacedFeet
 from controllers.types import Foot, Observation, Pose2, wrap_angle
 
 BOTH_FEET = (Foot.LEFT, Foot.RIGHT)
+_Map = tuple[float, float, float, float, float, float]
 STANCE_FEET = {None: BOTH_FEET, Foot.LEFT: (Foot.RIGHT,), Foot.RIGHT: (Foot.LEFT,)}  # by swing foot
 
 
@@ -77,13 +78,15 @@ class TwoWorlds:
         placed: where the stage put each foot down (read, never written here).
     """
 
-    __slots__ = ("placed", "stance_feet", "support_map", "_measured")
+    __slots__ = ("placed", "stance_feet", "support_map", "_measured", "_cache")
 
     def __init__(self, placed: PlacedFeet) -> None:
         self.placed = placed
         self.stance_feet: tuple[Foot, ...] = BOTH_FEET  # the feet the last map was taken on
         self.support_map: tuple[Pose2, Pose2] | None = None  # (measured, placed) support foot
         self._measured = MeasuredState()
+        # the last maps, and what they were taken from: (obs, feet, left, right placed poses)
+        self._cache: tuple = (None, None, None, None, [], 0.0)
 
     def to_commanded(self, obs: Observation, x: float, y: float) -> tuple[float, float]:
         """A measured world point moved with the stance feet onto where they were placed.
@@ -95,40 +98,50 @@ class TwoWorlds:
         (:attr:`stance_feet`) maps the point from its measured pose to its placed pose; the
         result is the mean over those feet.
         """
-        return _apply(self._maps(obs), x, y)
+        return _apply(self._maps(obs)[0], x, y)
 
-    def _maps(self, obs: Observation) -> list[tuple[float, float, float, float, float, float] | None]:
-        """Each stance foot's map: measured and placed position, cosine and sine of the turn.
+    def _maps(self, obs: Observation) -> tuple[list[_Map | None], float]:
+        """Each stance foot's map and the mean turn of the stance feet [rad].
 
-        None for a foot whose measured pose is its placed pose (``lipm``): the identity.
+        A map is the measured and placed position and the cosine and sine of the turn.
+
+        It is None for a foot whose measured pose is its placed pose (``lipm``): the
+        identity. The mean turn is that of the wrapped placed-minus-measured yaws [rad]. The
+        result is kept for the next call with the same observation, feet and placed poses.
         """
         placed_feet = self.placed
+        feet = self.stance_feet
+        left, right = placed_feet[Foot.LEFT], placed_feet[Foot.RIGHT]
+        cache = self._cache
+        if cache[0] is obs and cache[1] is feet and cache[2] is left and cache[3] is right:
+            return cache[4], cache[5]
         maps = []
-        for foot in self.stance_feet:
-            meas, placed = obs.T_world_left if foot is Foot.LEFT else obs.T_world_right, placed_feet[foot]
+        dyaw_sum = 0.0
+        for foot in feet:
+            if foot is Foot.LEFT:
+                meas, placed = obs.T_world_left, left
+            else:
+                meas, placed = obs.T_world_right, right
             if meas == placed:  # exact where the plant puts the feet where commanded (lipm)
-                maps.append(None)
+                maps.append(None)  # and no turn
                 continue
             dyaw = placed.yaw - meas.yaw
             maps.append((meas.x, meas.y, placed.x, placed.y, math.cos(dyaw), math.sin(dyaw)))
-        return maps
+            dyaw_sum += wrap_angle(dyaw)
+        mean = dyaw_sum / len(feet)
+        self._cache = (obs, feet, left, right, maps, mean)
+        return maps, mean
 
     def measured_state(self, obs: Observation, swing: Foot | None) -> MeasuredState:
         """The measured COM state and CoP in the IK's world, ``swing`` (if any) in the air.
 
         The returned object is reused by the next call.
         """
-        self.stance_feet = feet = STANCE_FEET[swing]
-        maps = self._maps(obs)
+        self.stance_feet = STANCE_FEET[swing]
+        maps, dyaw = self._maps(obs)
         com, vel = obs.p_world_com, obs.v_world_com
         px, py = _apply(maps, com[0], com[1])
         vx, vy = vel[0], vel[1]
-        dyaw = 0.0
-        placed_feet = self.placed
-        for foot in feet:
-            meas = obs.T_world_left if foot is Foot.LEFT else obs.T_world_right
-            dyaw += wrap_angle(placed_feet[foot].yaw - meas.yaw)
-        dyaw /= len(feet)
         c, s = math.cos(dyaw), math.sin(dyaw)
         m = self._measured
         m.p_world_com = (px, py, com[2])
@@ -144,7 +157,7 @@ class TwoWorlds:
         feet's rotations (a rotation scaled by the cosine of half their difference), so the
         inverse is exact. Uses the stance feet of the last :meth:`measured_state`.
         """
-        maps = self._maps(obs)
+        maps = self._maps(obs)[0]
         bx, by = _apply(maps, 0.0, 0.0)
         ax, ay = _apply(maps, 1.0, 0.0)
         a, c = ax - bx, ay - by  # first column of A = (a, c); A = [[a, -c], [c, a]]

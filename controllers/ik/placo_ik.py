@@ -31,6 +31,7 @@ cannot be lowered (the Jacobian is singular) and the solver stalls.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -120,6 +121,7 @@ class WholeBodyKinematics:
         self._weights = (None, None)
         self.set_support(True, True)
         self.failures = 0
+        self.last_ns = 0
 
     def set_support(self, left: bool, right: bool) -> None:
         """Weigh each foot task as a support or a swing foot."""
@@ -153,13 +155,20 @@ class WholeBodyKinematics:
         self.trunk_task.R_world_frame = yaw_rotation(yaw, self._R_trunk)
 
     def iterate(self) -> bool:
-        """One QP step from the current configuration; False when the QP failed."""
+        """One QP step from the current configuration; False when the QP failed.
+
+        Its time in PlaCo (the solve and the kinematics update) is kept in ``last_ns``.
+        """
+        clock = time.perf_counter_ns
+        t0 = clock()
         try:
             self.solver.solve(True)
         except RuntimeError:
             self.failures += 1
+            self.last_ns = clock() - t0
             return False
         self.model.update_kinematics()
+        self.last_ns = clock() - t0
         return True
 
     def errors(self) -> tuple[float, float, float]:
@@ -249,6 +258,7 @@ class PlacoIk(IkStage):
         super().__init__(params, robot, dt)
         self.kinematics = WholeBodyKinematics(robot, params, dt)
         self.reset_error = math.nan
+        self.sub_timings_ns = {"ik_placo": 0}  # the time in PlaCo's own calls of the solve
 
     def reset(self, obs: Observation) -> None:
         """Converge on standing with the observed feet and the observed horizontal COM."""
@@ -271,6 +281,7 @@ class PlacoIk(IkStage):
             command.tilt_right,
         )
         kin.iterate()
+        self.sub_timings_ns["ik_placo"] = kin.last_ns
         return kin.q_joints
 
     def stats(self) -> dict[str, Any]:

@@ -51,6 +51,12 @@ class LegMomentum:
         self._v_index = np.array([j.idx_v for j in joints])
         self._q = pin.neutral(model)
         self._v = np.zeros(model.nv)
+        # the joints fill q and v after the base in joint_names order (mighty): slices, not
+        # index arrays, write them
+        n = len(joints)
+        q_last, v_last = list(range(7, 7 + n)), list(range(6, 6 + n))
+        if self._q_index.tolist() == q_last and self._v_index.tolist() == v_last:
+            self._q_index, self._v_index = slice(7, 7 + n), slice(6, 6 + n)
         self._weight = sum(inertia.mass for inertia in self._model.inertias) * GRAVITY
         self._share = min(1.0, dt / filter_time)
         self._dt = dt

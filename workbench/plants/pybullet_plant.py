@@ -203,7 +203,9 @@ class PybulletPlant(Plant):
         )
         self._vcom = self._data.vcom  # a live view of data.vcom, cheaper than the attribute
         self._kinematics: WholeBodyKinematics | None = None
-        self.sub_timings_ns = {"physics": 0}
+        # physics: the step; sim_io: the PyBullet calls of the cycle outside it (the motor
+        # command, the state and contact reads), what no Python-side leanness removes
+        self.sub_timings_ns = {"physics": 0, "sim_io": 0}
         self._push_force: tuple[float, float, float] | None = None
         self._push_end = 0.0
         self.t = 0.0
@@ -255,11 +257,14 @@ class PybulletPlant(Plant):
             self._q_target_prev = targets
         else:
             velocities = self._zeros
+        clock = time.perf_counter_ns
+        t_io = clock()
         pb.setJointMotorControlArray(
             self.body, self._joints, pb.POSITION_CONTROL,
             targetPositions=targets, targetVelocities=velocities, forces=self._efforts,
             positionGains=self._kp, velocityGains=self._kd, physicsClientId=cid,
         )  # fmt: skip
+        t_io = clock() - t_io
         if self._push_force is not None:
             if self.t < self._push_end - 1e-12:
                 pos, _ = pb.getBasePositionAndOrientation(self.body, physicsClientId=cid)
@@ -268,14 +273,15 @@ class PybulletPlant(Plant):
                 )
             else:
                 self._push_force = None
-        clock = time.perf_counter_ns
         t0 = clock()
         pb.stepSimulation(cid)
         self.sub_timings_ns["physics"] = clock() - t0
         self.t += self.dt
         if self.params.gui:
             time.sleep(self.dt)
-        return self._observe()
+        obs = self._observe()
+        self.sub_timings_ns["sim_io"] += t_io
+        return obs
 
     # ------------------------------------------------------------------ observation
     def _observe(self) -> Observation:
@@ -283,8 +289,13 @@ class PybulletPlant(Plant):
         # numpy's per-call overhead on 3-vectors and keyword parsing cost more than the maths.
         cid = self.cid
         body = self.body
+        clock = time.perf_counter_ns
+        t0 = clock()
         p_inertial, quat = pb.getBasePositionAndOrientation(body, cid)
         v_inertial, omega = pb.getBaseVelocity(body, cid)
+        states = pb.getJointStates(body, self._joints, cid)
+        contacts = pb.getContactPoints(body, self.floor, -2, -2, cid)
+        self.sub_timings_ns["sim_io"] = clock() - t0
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = quat_to_matrix(quat)
         # trunk link frame = inertial frame minus R times the inertial offset; its velocity
         # v_inertial - omega x offset
@@ -297,7 +308,6 @@ class PybulletPlant(Plant):
         vy = v_inertial[1] - (wz * ox - wx * oz)
         vz = v_inertial[2] - (wx * oy - wy * ox)
         trunk_z = p_inertial[2] - oz
-        states = pb.getJointStates(body, self._joints, cid)
         q_list = [s[0] for s in states]
         # pinocchio's free flyer: x, y, z, qx, qy, qz, qw; base velocities in the local
         # frame (R^T times the world ones)
@@ -339,7 +349,7 @@ class PybulletPlant(Plant):
         fx = fy = ftot = 0.0
         other = None
         foot_links = self._foot_links
-        for c in pb.getContactPoints(body, self.floor, -2, -2, cid):
+        for c in contacts:
             fn = c[9]
             if fn <= 0.0:
                 continue

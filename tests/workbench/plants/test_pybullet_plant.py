@@ -113,3 +113,8 @@ def test_short_walk_forward_does_not_fall():
     assert summary["goal_error_m"] < 0.03
     assert "physics" in summary["timing_us"] and "control" in summary["timing_us"]
     assert result.keyframes and len(result.keyframes[0][3]) == 12
+    # the libraries' calls timed inside the cycle: within the control cycle and the IK's time
+    t = result.timings_ns
+    assert (t["sim_io"] > 0).all() and (t["ik_placo"] > 0).all()
+    assert (t["sim_io"] + t["ik_placo"] <= t["control"]).all()
+    assert (t["ik_placo"] <= t["ik"]).all()
