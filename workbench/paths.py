@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from workbench.errors import ConfigError
+
 PACKAGE_DIR = Path(__file__).resolve().parent
 
 
@@ -31,13 +33,19 @@ def suite_files() -> list[Path]:
 
 
 def resolve_config(name: str | None, kind: str = "scenarios") -> Path | None:
-    """A config path: as given if it exists, else a bundled file of that name."""
+    """A config path: as given if it exists, else a bundled file of that name.
+
+    Raises:
+        ConfigError: neither exists; the message lists the bundled names of ``kind``.
+    """
     if name is None:
         return None
     path = Path(name)
     if path.exists():
         return path
-    for candidate in (benchmarks_dir() / kind / name, benchmarks_dir() / kind / f"{name}.toml"):
+    folder = benchmarks_dir() / kind
+    for candidate in (folder / name, folder / f"{name}.toml"):
         if candidate.exists():
             return candidate
-    return path  # loading reports it missing
+    bundled = ", ".join(sorted(p.stem for p in folder.glob("*.toml"))) or "none found"
+    raise ConfigError(f"{name}: no such configuration file, nor a bundled one; bundled {kind}: {bundled}")

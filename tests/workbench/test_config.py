@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from workbench.config import SECTIONS, build_config, load_config, parse_value
 from workbench.errors import ConfigError
+from workbench.paths import resolve_config
 
 SCENARIO = ["scenario.duration=2", "scenario.goals=[{t=0,x=0.1,y=0,yaw=0}]"]
 
@@ -165,6 +166,17 @@ def test_missing_file():
     """A missing file is a clear error, not a traceback."""
     with pytest.raises(ConfigError, match="no such configuration file"):
         load_config("does/not/exist.toml")
+
+
+def test_unknown_bundled_name_lists_the_bundled_ones():
+    """A name that is neither a file nor a bundled scenario or suite lists the bundled names."""
+    with pytest.raises(
+        ConfigError, match=r"paper_x: no such configuration file.*scenarios: paper_a, paper_b, paper_c"
+    ):
+        resolve_config("paper_x")
+    with pytest.raises(ConfigError, match=r"bundled suites: .*goal-change.*paper"):
+        resolve_config("nosuch-suite", kind="suites")
+    assert resolve_config("paper_a").name == "paper_a.toml"
 
 
 def test_missing_scenario():

@@ -209,7 +209,10 @@ def load_suite(path: str | Path, overrides: Sequence[str] = ()) -> Suite:
         )
     scenario_files: list[Path | None] = []
     for scenario in scenario_names:
-        resolved = resolve_config(scenario)
+        try:
+            resolved = resolve_config(scenario)
+        except ConfigError as exc:
+            raise ConfigError(f"{path}: suite.scenarios: {exc}") from None
         if resolved is None or not resolved.is_file():
             raise ConfigError(f"{path}: suite.scenarios: no scenario {scenario!r} (bundled or as a path)")
         scenario_files.append(resolved)
