@@ -68,9 +68,21 @@ built on those poses; the footstep target is commanded relative to the support f
 (``target_relative``), held once frozen. After a touchdown, the next step starts only once
 the landed foot is measured in contact (at most ``double_support_time`` later): until then
 the footstep stage has not re-anchored that foot and may name it again. The COM state the
-law reads is the stabilizer's (:mod:`controllers.stabilizer`); with a momentum offset ``d``
-the model's ZMP tracks the reference minus ``d`` (the law on ``c + d``, by translation
-invariance), and the command is the CoP, the model's ZMP plus ``d``.
+law reads is the stabilizer's (:mod:`controllers.stabilizer`). A momentum offset ``d``
+is known now, not over the horizon: the command is the CoP, the model's ZMP plus ``d``
+(saturated, with the anti-windup on the CoP minus ``d``), and the law plans the model's ZMP
+only. Previewed as held (the law on ``c + d``) it came back through the position gain
+``G_x[0]`` (5.2e4 s^-3 at R = 1e-6), and ``d`` follows the commanded acceleration
+(``d ~ -beta a``, ``beta`` 4-8e-3 s^2 on ``mighty``): a loop gain ``G_x[0] / G_x[2] beta``
+of 2 to 4, which diverged within 0.13 s on ``pybullet``. The predicted footsteps are asked
+of the footstep stage in its (measured) world, the stance moved there with the support
+foot, and their targets moved back, as the current target is.
+
+**Walking from rest** is previewed: in the start double support the reference holds where
+it was, then ramps to the support sole over the last ``double_support_time``, as in every
+step. Ramping from the start of the step, unannounced to the law, made it ask for a ZMP
+0.2 m behind the stance centre at R = 1e-6 (the hull's half-width is 0.096 m on
+``mighty``); announced 0.4 s ahead, 37 mm.
 
 Kajita's published settings are the defaults (``preview_period`` 5 ms, a 1.6 s preview,
 ``Q_e`` 1, ``Q_x`` 0, ``R`` 1e-6). How the stage was made to walk on PyBullet is in
@@ -86,6 +98,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from controllers.com.frames import moved
 from controllers.params import ParameterError, check_range, param
 from controllers.registry import COM_STAGES
 from controllers.stacks import register_stack
@@ -363,6 +376,9 @@ class PreviewControl(SteppingComStage):
         ds, T_step = p.double_support_time, p.step_time
         placed = s.placed
         knots = [(self._t_hold, *self._hold)]
+        if s.mode != STAND and self._ds > ds and s.t_start + self._ds - ds > self._t_hold:
+            # a walk from rest is previewed: the reference holds, then ramps as every step's
+            knots.append((s.t_start + self._ds - ds, *self._hold))
         if s.mode == STAND:
             knots.append((self._t_hold + ds, *self._stance_centre(placed.left, placed.right)))
             return knots
@@ -376,10 +392,24 @@ class PreviewControl(SteppingComStage):
         last_swing = swing
         t_horizon = t + p.preview_horizon
         lookahead = self.lookahead
+        # the footstep stage decides in the measured world: it is asked from the predicted
+        # stance moved there with the support foot, and its targets are moved back, as the
+        # current target is (``target_relative``)
+        if s.target_relative:
+            placed_support, measured_support = placed[swing.other], obs.foot(swing.other)
+        else:
+            placed_support = measured_support = placed[swing.other]
         for _ in range(p.max_predicted_steps):
             if t_end >= t_horizon:
                 return knots
-            plan = lookahead.predict(stance[0], stance[1]) if lookahead is not None else None
+            plan = (
+                lookahead.predict(
+                    moved(stance[0], placed_support, measured_support),
+                    moved(stance[1], placed_support, measured_support),
+                )
+                if lookahead is not None
+                else None
+            )
             if plan is None:
                 break
             self.predictions += 1
@@ -390,7 +420,7 @@ class PreviewControl(SteppingComStage):
             knots.append((t_end + ds, *support))
             t_end += T_step
             knots.append((t_end, *support))
-            stance[plan.swing] = plan.T_world_target
+            stance[plan.swing] = moved(plan.T_world_target, measured_support, placed_support)
             last_swing = plan.swing
         # unknown continuation: the foot that landed last supports the next step
         knots.append((t_end + ds, *self.sole_centre(stance[last_swing])))
@@ -437,10 +467,9 @@ class PreviewControl(SteppingComStage):
         preview = self._G_p @ future  # (2,)
         inv_zeta2 = 1.0 / (self.zeta * self.zeta)
         jerk = self.gains.jerk
-        # the model's ZMP tracks the reference minus the CoP offset d: by translation
-        # invariance, the law on c + d
-        dx, dy = com.zmp_offset
-        for axis, (c, v) in enumerate(((com.x + dx, com.vx), (com.y + dy, com.vy))):
+        # the model's (LIPM) ZMP tracks the reference; the CoP offset d enters the command
+        # and the saturation only (not previewed: see the module docstring)
+        for axis, (c, v) in enumerate(((com.x, com.vx), (com.y, com.vy))):
             a = self._acc[axis]
             self._err_sum[axis] += c - a * inv_zeta2 - now[axis]
             self._jerk[axis] = jerk(c, v, a, self._err_sum[axis], float(preview[axis]))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -10,7 +12,7 @@ from controllers.com.preview import PreviewControl, PreviewParams, preview_gains
 from controllers.footstep.virtual_rail import VirtualRail
 from controllers.params import ParameterError
 from controllers.stacks import build_locomotion
-from controllers.types import Foot, Pose2
+from controllers.types import ComState, Foot, FootstepPlan, Pose2
 from tests.conftest import run_lipm
 from workbench.errors import ConfigError
 from workbench.plants.lipm import LipmParams, LipmPlant
@@ -122,6 +124,85 @@ def test_reference_ramps_to_support_then_previews_the_landing(mighty):
     # past touchdown the foot that landed supports the next (predicted) step
     assert com.reference_at(p.step_time + p.double_support_time) == pytest.approx(target, abs=1e-9)
     assert com.predictions > 0
+
+
+def _start_walk(mighty, dt: float = 0.001):
+    loco = build_locomotion("preview", {}, mighty, dt)
+    plant = LipmPlant(LipmParams(), mighty, dt)
+    w = mighty.rail_half_width
+    obs = plant.reset(Pose2(0.0, w, 0.0), Pose2(0.0, -w, 0.0))
+    loco.reset(obs)
+    return loco, plant, obs
+
+
+def test_walk_from_rest_is_previewed_and_does_not_saturate(mighty):
+    """From rest the reference holds, then ramps over the last double_support_time; no ZMP saturation."""
+    loco, plant, obs = _start_walk(mighty)
+    com: PreviewControl = loco.com
+    p = com.params
+    goal = Pose2(0.3, 0.0, 0.0)
+    command = loco.step(obs, goal)
+    centre = com._stance_centre(obs.T_world_left, obs.T_world_right)
+    support = com.sole_centre(obs.foot(command.swing.other))
+    t_ramp = p.start_double_support_time - p.double_support_time
+    assert com.reference_at(t_ramp) == pytest.approx(centre)
+    assert com.reference_at(t_ramp + 0.5 * p.double_support_time) == pytest.approx(
+        tuple(0.5 * (a + b) for a, b in zip(centre, support, strict=True))
+    )
+    # Kajita's R = 1e-6 from rest: the law's ZMP stays inside the stance (it needed twice the
+    # hull's half-width when the ramp started unannounced)
+    _, _, summary = run_lipm(
+        "locomotion.kind=preview",
+        f"scenario.duration={p.start_double_support_time}",
+        path=f"{SCENARIOS}/paper_a.toml",
+    )
+    assert summary["stats"]["zmp_saturated_cycles"] == 0
+
+
+def test_momentum_offset_shifts_the_command_not_the_plan(mighty):
+    """The CoP offset d is added to the commanded ZMP; the COM reference moves as without it."""
+    runs = []
+    for d in ((0.0, 0.0), (0.004, -0.006)):
+        loco, _, obs = _start_walk(mighty)
+        goal = Pose2(0.3, 0.0, 0.0)
+        state = ComState(obs.p_world_com[0], obs.p_world_com[1], 0.0, 0.0, zmp_offset=d)
+        first = loco.step(obs, goal, state)
+        runs.append((first, loco.com._jerk))
+    (plain, jerk0), (shifted, jerk1) = runs
+    assert jerk1 == pytest.approx(jerk0, abs=1e-12)
+    assert shifted.p_world_com == pytest.approx(plain.p_world_com, abs=1e-12)
+    assert shifted.p_world_zmp[0] - plain.p_world_zmp[0] == pytest.approx(0.004, abs=1e-12)
+    assert shifted.p_world_zmp[1] - plain.p_world_zmp[1] == pytest.approx(-0.006, abs=1e-12)
+
+
+class _Recorder:
+    """A footstep lookahead that records the stance it is asked from and steps 0.1 m forward."""
+
+    def __init__(self) -> None:
+        self.asked: list[tuple[Pose2, Pose2]] = []
+
+    def predict(self, left: Pose2, right: Pose2) -> FootstepPlan:
+        self.asked.append((left, right))
+        swing = Foot.LEFT if left.x <= right.x else Foot.RIGHT
+        back = left if swing is Foot.LEFT else right
+        return FootstepPlan(swing, Pose2(back.x + 0.2, back.y, back.yaw))
+
+
+def test_predictions_are_asked_and_placed_in_the_footstep_stage_world(mighty):
+    """With the support foot measured off where it was put down, the lookahead reads measured poses."""
+    loco, _, obs = _start_walk(mighty)
+    com: PreviewControl = loco.com
+    command = loco.step(obs, Pose2(0.3, 0.0, 0.0))
+    support = command.swing.other
+    placed = com.stepping.placed[support]
+    measured = Pose2(placed.x + 0.02, placed.y - 0.03, placed.yaw + 0.1)
+    field = "T_world_left" if support is Foot.LEFT else "T_world_right"
+    obs = dataclasses.replace(obs, **{field: measured})
+    recorder = _Recorder()
+    com.lookahead = recorder
+    com.reference_knots(obs, obs.t)
+    left, right = recorder.asked[0]
+    assert (left if support is Foot.LEFT else right) == pytest.approx(measured)
 
 
 @pytest.mark.parametrize("scenario", ["paper_a", "paper_b", "paper_c"])
