@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from controllers.base import ComposedLocomotion
+from controllers.com.frames import moved
 from controllers.com.preview import PreviewControl, PreviewParams, preview_gains
 from controllers.footstep.virtual_rail import VirtualRail
 from controllers.params import ParameterError
@@ -126,8 +127,8 @@ def test_reference_ramps_to_support_then_previews_the_landing(mighty):
     assert com.predictions > 0
 
 
-def _start_walk(mighty, dt: float = 0.001):
-    loco = build_locomotion("preview", {}, mighty, dt)
+def _start_walk(mighty, dt: float = 0.001, **params):
+    loco = build_locomotion("preview", params, mighty, dt)
     plant = LipmPlant(LipmParams(), mighty, dt)
     w = mighty.rail_half_width
     obs = plant.reset(Pose2(0.0, w, 0.0), Pose2(0.0, -w, 0.0))
@@ -190,7 +191,7 @@ class _Recorder:
 
 def test_predictions_are_asked_and_placed_in_the_footstep_stage_world(mighty):
     """With the support foot measured off where it was put down, the lookahead reads measured poses."""
-    loco, _, obs = _start_walk(mighty)
+    loco, _, obs = _start_walk(mighty, preview_horizon=2.4)
     com: PreviewControl = loco.com
     command = loco.step(obs, Pose2(0.3, 0.0, 0.0))
     support = command.swing.other
@@ -200,9 +201,17 @@ def test_predictions_are_asked_and_placed_in_the_footstep_stage_world(mighty):
     obs = dataclasses.replace(obs, **{field: measured})
     recorder = _Recorder()
     com.lookahead = recorder
-    com.reference_knots(obs, obs.t)
-    left, right = recorder.asked[0]
-    assert (left if support is Foot.LEFT else right) == pytest.approx(measured)
+    knots = com.reference_knots(obs, obs.t)
+    assert len(recorder.asked) >= 2
+    first, second = recorder.asked[0], recorder.asked[1]
+    assert first[support] == pytest.approx(measured)
+    assert first[command.swing] == pytest.approx(moved(com.stepping.target_ik, placed, measured))
+    # the predicted target lands in the IK's world, moved back with the support foot, and is
+    # asked again in the measured world
+    plan = recorder.predict(*first)
+    assert second[plan.swing] == pytest.approx(plan.T_world_target)
+    landed = com.sole_centre(moved(plan.T_world_target, measured, placed))
+    assert any(k[1:] == pytest.approx(landed, abs=1e-12) for k in knots)
 
 
 @pytest.mark.parametrize("scenario", ["paper_a", "paper_b", "paper_c"])
