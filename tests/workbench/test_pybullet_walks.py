@@ -81,7 +81,7 @@ def test_papers_experiment_c_is_walked(kind):
 # what each stack does on paper_a under the default pybullet profile (one stabilizer for all),
 # and the named profile that re-tunes the ones that fall (docs/design/stabilizer.md); a stack
 # not listed is expected to reach the goal
-DEFAULT_PROFILE_FALLS = {"preview": "pybullet-mighty-preview", "herdt-mpc": "pybullet-mighty-herdt"}
+DEFAULT_PROFILE_FALLS = {"herdt-mpc": "pybullet-mighty-herdt"}
 
 
 @pytest.mark.parametrize("stack", locomotion_names())
