@@ -68,21 +68,18 @@ built on those poses; the footstep target is commanded relative to the support f
 (``target_relative``), held once frozen. After a touchdown, the next step starts only once
 the landed foot is measured in contact (at most ``double_support_time`` later): until then
 the footstep stage has not re-anchored that foot and may name it again. The COM state the
-law reads is the stabilizer's (:mod:`controllers.stabilizer`). A momentum offset ``d``
-is known now, not over the horizon: the command is the CoP, the model's ZMP plus ``d``
-(saturated, with the anti-windup on the CoP minus ``d``), and the law plans the model's ZMP
-only. Previewed as held (the law on ``c + d``) it came back through the position gain
-``G_x[0]`` (5.2e4 s^-3 at R = 1e-6), and ``d`` follows the commanded acceleration
-(``d ~ -beta a``, ``beta`` 4-8e-3 s^2 on ``mighty``): a loop gain ``G_x[0] / G_x[2] beta``
-of 2 to 4, which diverged within 0.13 s on ``pybullet``. The predicted footsteps are asked
-of the footstep stage in its (measured) world, the stance moved there with the support
-foot, and their targets moved back, as the current target is.
+law reads is the stabilizer's (:mod:`controllers.stabilizer`). A momentum offset ``d`` is
+known now, not over the horizon: the law plans the model's ZMP only, and the command is the
+CoP, the model's ZMP plus ``d`` (saturated, with the anti-windup on the CoP minus ``d``).
+Previewed as held (the law on ``c + d``), ``d``, which follows the commanded acceleration,
+would come back through the position gain and close a loop of gain above one
+(``docs/design/stabilizer.md``). The predicted footsteps are asked of the footstep stage in
+its (measured) world, the stance moved there with the support foot, and their targets moved
+back, as the current target is.
 
-**Walking from rest** is previewed: in the start double support the reference holds where
-it was, then ramps to the support sole over the last ``double_support_time``, as in every
-step. Ramping from the start of the step, unannounced to the law, made it ask for a ZMP
-0.2 m behind the stance centre at R = 1e-6 (the hull's half-width is 0.096 m on
-``mighty``); announced 0.4 s ahead, 37 mm.
+**Walking from rest** is previewed: in the start double support the reference holds where it
+was, then ramps to the support sole over the last ``double_support_time``, as in every step,
+so that the law sees the ramp a horizon ahead.
 
 Kajita's published settings are the defaults (``preview_period`` 5 ms, a 1.6 s preview,
 ``Q_e`` 1, ``Q_x`` 0, ``R`` 1e-6). How the stage was made to walk on PyBullet is in
