@@ -14,37 +14,77 @@ from controllers.types import Pose2
 # The stage
 
 
-@dataclass
 class _Plan:
-    """A solved plan: jerks on absolute cycle boundaries and the footsteps by number."""
+    """A solved plan: jerks on absolute cycle boundaries and the footsteps by number.
 
-    boundaries: list[int]  # absolute cycle index of each sample
-    u: np.ndarray  # (2, N) jerks along x and y [m/s^3]
-    footsteps: dict[int, Pose2]  # absolute footstep number -> pose
-    v_ref: np.ndarray  # (N, 2) previewed reference velocity over the intervals [m/s]
-    x: np.ndarray  # the QP solution (solver variables)
-    variables: tuple[int, ...]  # absolute footstep numbers of the variables
-    # the same as floats, per sample: what the cycles read
-    _jerks: list[tuple[float, float]] = field(init=False, repr=False)
-    _v_ref: list[tuple[float, float]] = field(init=False, repr=False)
+    The jerks are read from the solution's COM-ZMP offsets when asked for, with the
+    operations of :meth:`HerdtQp.jerk_array <controllers.mpc.herdt.problem.HerdtQp.jerk_array>`
+    (so the same values): a cycle reads one, re-planning every cycle none else.
+    """
 
-    def __post_init__(self) -> None:
-        self._jerks = list(zip(*self.u.tolist(), strict=True))
-        self._v_ref = list(map(tuple, self.v_ref.tolist()))
+    __slots__ = ("_d", "_e", "_u", "_v_rows", "_z2", "boundaries", "footsteps", "v_ref", "variables", "x")
+
+    def __init__(
+        self,
+        boundaries: list[int],
+        intervals: tuple[float, ...],
+        zeta: float,
+        xdd0: tuple[float, float],
+        footsteps: dict[int, Pose2],
+        v_ref: np.ndarray,
+        x: np.ndarray,
+        variables: tuple[int, ...],
+    ) -> None:
+        """``x``: the QP solution, the offsets at the samples first per axis (``intervals`` [s] long),
+        from the initial accelerations ``xdd0`` [m/s^2]; ``v_ref`` (N, 2) [m/s] the previewed
+        reference over the intervals; ``variables`` the footstep numbers of the solution's footsteps."""
+        self.boundaries = boundaries  # absolute cycle index of each sample
+        self.footsteps = footsteps  # absolute footstep number -> pose
+        self.v_ref = v_ref
+        self.x = x
+        self.variables = variables
+        self._d = intervals
+        self._z2 = z2 = zeta * zeta
+        n = len(intervals)
+        flat = x.tolist()
+        half = len(flat) // 2
+        # the offsets per axis, after the current one
+        self._e = ((xdd0[0] / z2, *flat[:n]), (xdd0[1] / z2, *flat[half : half + n]))
+        self._u: np.ndarray | None = None
+        self._v_rows: list[list[float]] | None = None
+
+    @property
+    def u(self) -> np.ndarray:
+        """The jerks (2, N) along x and y [m/s^3]."""
+        if self._u is None:
+            self._u = np.array([[self._jerk(axis, j) for j in range(len(self._d))] for axis in (0, 1)])
+        return self._u
+
+    def _jerk(self, axis: int, j: int) -> float:
+        e = self._e[axis]
+        return (e[j + 1] - e[j]) * self._z2 / self._d[j]
+
+    def first_jerk(self) -> tuple[float, float]:
+        """The jerks over the first interval [m/s^3]."""
+        return self._jerk(0, 0), self._jerk(1, 0)
 
     def reference_velocity(self, k: int) -> tuple[float, float]:
         """Previewed reference velocity over cycle ``k`` (0 after the horizon)."""
         j = bisect.bisect_right(self.boundaries, k)
         if j >= len(self.boundaries):
             return 0.0, 0.0
-        return self._v_ref[j]
+        rows = self._v_rows
+        if rows is None:
+            rows = self._v_rows = self.v_ref.tolist()
+        vx, vy = rows[j]
+        return vx, vy
 
     def jerk(self, k: int) -> tuple[float, float]:
         """Planned jerk over cycle ``k`` (0 after the horizon)."""
         j = bisect.bisect_right(self.boundaries, k)
         if j >= len(self.boundaries):
             return 0.0, 0.0
-        return self._jerks[j]
+        return self._jerk(0, j), self._jerk(1, j)
 
 
 @dataclass

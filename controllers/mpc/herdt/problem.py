@@ -288,7 +288,7 @@ class HerdtQp:
         y[1, n:] = fy
         return y.ravel()
 
-    def shifted(self, x: np.ndarray, u0: np.ndarray) -> np.ndarray:
+    def shifted(self, x: np.ndarray, u0: Sequence[float]) -> np.ndarray:
         """The solver variables of a solution ``x`` on the same samples whose first jerks were ``u0`` (2,).
 
         The same jerks and footsteps from this problem's initial state and first interval:
@@ -801,7 +801,8 @@ def build_qp(
     h = np.empty(count + len(region_h))
     offsets = pt.Zc_rows @ C
     offsets *= normals
-    np.subtract(rows[:, 2], offsets.sum(axis=1), out=h[:count])
+    np.add(offsets[:, 0], offsets[:, 1], out=h[:count])  # n' p_j
+    np.subtract(rows[:, 2], h[:count], out=h[:count])
     if region_h:
         np.put(G[count:], region_index, region_values)
         h[count:] = region_h

@@ -550,7 +550,7 @@ class HerdtMpc(LocomotionStage):
             return None
         if grid == plan.boundaries:  # re-planning within the same samples: the plan's own jerks
             if qp.variables == plan.variables:  # and footsteps: the offsets move by the first one's change
-                return qp.shifted(plan.x, plan.u[:, 0])
+                return qp.shifted(plan.x, plan.first_jerk())
             u = plan.u
         elif grid[:-1] == plan.boundaries[1:]:  # one sample on: the plan's jerks after its first, then 0
             u = np.zeros_like(plan.u)
@@ -588,7 +588,8 @@ class HerdtMpc(LocomotionStage):
                 })  # fmt: skip
             return
         poses = qp.footsteps(outcome.x)
-        self._plan = _Plan(grid, qp.jerk_array(outcome.x), poses, qp.v_preview, outcome.x, qp.variables)
+        xdd0 = (qp.c_x[2], qp.c_y[2])
+        self._plan = _Plan(grid, qp.intervals, self.zeta, xdd0, poses, qp.v_preview, outcome.x, qp.variables)
         self._cx, self._cy = qp.c_x, qp.c_y  # the reference restarts where the plan does
         if self._mode == WALK and not self._frozen:
             target = poses.get(self._stats.touchdowns + 1)
