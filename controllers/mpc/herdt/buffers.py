@@ -159,3 +159,8 @@ class _Ring:
     def back_many(self, cycles: np.ndarray) -> np.ndarray:
         """Points (K, 2) ``cycles[i]`` cycles ago, each at most ``size - 1``."""
         return self._xy.take(self._i - cycles, axis=0, mode="wrap")
+
+    def change_since(self, cycles: np.ndarray) -> np.ndarray:
+        """The newest point less the points (K, 2) ``cycles[i]`` cycles ago, each at most ``size - 1``."""
+        xy = self._xy
+        return np.subtract(xy[self._i], xy.take(self._i - cycles, axis=0, mode="wrap"))

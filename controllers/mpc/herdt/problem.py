@@ -184,14 +184,18 @@ class _Pattern:
 
     def __init__(self, plan: SupportPlan) -> None:
         self.plan = plan  # the first plan of this pattern (what the terms are computed from)
+        centre = plan.centre
+        centred = ()  # the samples whose reference is overridden
+        if centre.count(None) != len(centre):
+            centred = tuple(j for j, c in enumerate(centre) if c is not None)
         self.key = (
             plan.columns,
             plan.foot,
             plan.previous,
             plan.share,
             plan.hull,
-            tuple(len(h) for h in plan.hulls),
-            tuple(c is not None for c in plan.centre),
+            tuple(map(len, plan.hulls)),
+            centred,
         )
         self._hash = hash(self.key)
 
@@ -559,6 +563,7 @@ class _PatternTerms:
     rows_sample: np.ndarray  # (R,) int
     rows_source: np.ndarray  # (R,) int
     Zc_rows: np.ndarray  # (R, 4) the CoP (or capture point) of each row's sample on ``C``
+    state_map: np.ndarray  # (2 N + 1 + R, 4) [grid.residual_map; Zc_rows]: all that is read of ``C``
     KK: np.ndarray  # (R, 2 (N + m)), [K, K]
     transfers: tuple[int, ...]  # the transfer samples in order
     inverse_factor: np.ndarray | None  # L^-1 with P = L L', None when P is not positive definite
@@ -635,6 +640,7 @@ def _pattern_terms(grid: _GridTerms, pattern: _Pattern, terminal: bool) -> _Patt
         rows_sample += [n] * len(last)
         rows_source += last
     rows_sample_array = np.array(rows_sample, dtype=np.intp)
+    Zc_rows = grid.Zc[rows_sample_array]
     KK = np.empty((len(rows_sample), 2 * half))
     KK[:, :n] = grid.Zu_c[rows_sample_array]
     np.negative(S_con[rows_sample_array], out=KK[:, n:half])
@@ -642,10 +648,10 @@ def _pattern_terms(grid: _GridTerms, pattern: _Pattern, terminal: bool) -> _Patt
     terms = _PatternTerms(
         m=m, P=P, Q=Q, r_foot=r_foot, centred=tuple(j for j, c in enumerate(plan.centre) if c is not None),
         rows_sample=rows_sample_array, rows_source=np.array(rows_source, dtype=np.intp),
-        Zc_rows=grid.Zc[rows_sample_array], KK=KK, transfers=tuple(transfers),
+        Zc_rows=Zc_rows, state_map=np.vstack((grid.residual_map, Zc_rows)), KK=KK, transfers=tuple(transfers),
         inverse_factor=_block_inverse_factor(grid, H_EF, H_FF, scale),
     )  # fmt: skip
-    for array in (P, Q, r_foot, terms.rows_sample, terms.rows_source, terms.Zc_rows, KK):
+    for array in (P, Q, r_foot, terms.rows_sample, terms.rows_source, Zc_rows, terms.state_map, KK):
         array.flags.writeable = False
     return terms
 
@@ -757,7 +763,8 @@ def build_qp(
     C = np.array(((c_x[0], c_y[0]), (c_x[1], c_y[1]), (c_x[2], c_y[2]), zmp_offset))  # (4, 2)
     # the residuals the gradient maps: [V0 - v_ref; Z0 - r; xdd_0], (2 N + 1, 2); the
     # differences taken first, as small as the tracking errors
-    residuals = grid.residual_map @ C
+    state = pt.state_map @ C  # the residuals' and the ZMP rows' parts in C, at once
+    residuals = state[: 2 * n + 1]
     v0 = residuals[:n]
     if grid.window is not None and (k := len(grid.window.t_past)):
         v0[:k] -= past_com(grid.window.t_past) / grid.window.window
@@ -799,7 +806,7 @@ def build_qp(
     G = np.zeros((count + len(region_h), 2 * (n + pt.m)))
     np.multiply(normals.repeat(n + pt.m, axis=1), pt.KK, out=G[:count])
     h = np.empty(count + len(region_h))
-    offsets = pt.Zc_rows @ C
+    offsets = state[2 * n + 1 :]
     offsets *= normals
     np.add(offsets[:, 0], offsets[:, 1], out=h[:count])  # n' p_j
     np.subtract(rows[:, 2], h[:count], out=h[:count])

@@ -71,19 +71,18 @@ def preview_reference(body: Pose2, goal: Pose2, intervals: tuple[float, ...], p:
     cos, sin = math.cos, math.sin
     v = []
     yaws = [yaw]
-    for j, d in enumerate(intervals):
-        decay = decays[j]
+    for d, decay, turn in zip(intervals, decays, turns, strict=True):
         vx, vy = (gx - x) * decay / d, (gy - y) * decay / d
         c, s = cos(yaw), sin(yaw)
         f, l = c * vx + s * vy, -s * vx + c * vy
-        scale = 1.0
+        f_abs, l_abs = abs(f), abs(l)
         limit = fwd if f > 0.0 else back
-        if abs(f) > limit:
-            scale = limit / abs(f)
-        if abs(l) > lat and lat / abs(l) < scale:
-            scale = lat / abs(l)
-        vx, vy = vx * scale, vy * scale
-        w = (goal_yaw - yaw) * turns[j] / d
+        scale = limit / f_abs if f_abs > limit else 1.0
+        if l_abs > lat and lat / l_abs < scale:
+            scale = lat / l_abs
+        if scale != 1.0:
+            vx, vy = vx * scale, vy * scale
+        w = (goal_yaw - yaw) * turn / d
         if w > w_max:
             w = w_max
         elif w < -w_max:

@@ -154,9 +154,10 @@ class HerdtMpc(LocomotionStage):
     def _past_reference(self, t: np.ndarray) -> np.ndarray:
         """Reference displacements (K, 2) from each ``t <= 0`` s ago to now [m] (zero while standing).
 
-        Both rings keep the same number of cycles (``_cycles_ago``).
+        Both rings keep the same number of cycles (``_cycles_ago``); the reference ring's
+        newest point is ``_ref_path``.
         """
-        return np.subtract(self._ref_path, self._ref_history.back_many(self._cycles_ago(t)))
+        return self._ref_history.change_since(self._cycles_ago(t))
 
     def _past(self, t: np.ndarray) -> np.ndarray:
         """Measured COM positions (K, 2) at each ``t <= 0`` s from now (the oldest kept before that)."""
@@ -359,19 +360,20 @@ class HerdtMpc(LocomotionStage):
         yaw_refs = np.interp(times, ref.times, ref.yaw).tolist()
         steps: list[StepPreview] = []
         prev_yaw = self._support_pose.yaw
-        foot = self._swing
+        foot, other = self._swing, self._swing.other
+        side = foot.side
         number = self._stats.touchdowns + 1
+        known = self._target if self._frozen else None  # the first footstep's frozen pose
         for i, yaw_ref in enumerate(yaw_refs):
-            rel = wrap_angle(yaw_ref - prev_yaw) * foot.side
-            rel = min(max(rel, lo), hi)
-            yaw = prev_yaw + foot.side * rel
-            known = None
-            if i == 0 and self._frozen and self._target is not None:
-                known = self._target
+            if known is None:
+                rel = wrap_angle(yaw_ref - prev_yaw) * side
+                rel = min(max(rel, lo), hi)
+                yaw = prev_yaw + side * rel
+            else:
                 yaw = known.yaw
             steps.append(StepPreview(number + i, foot, yaw, known))
-            prev_yaw = yaw
-            foot = foot.other
+            prev_yaw, known = yaw, None
+            foot, other, side = other, foot, -side
         return steps
 
     def _touchdown_times(self, now: int, end: int) -> np.ndarray:
