@@ -696,10 +696,15 @@ def _halfplane_table(polygon: Polygon, margin: float) -> np.ndarray:
     return table
 
 
+_SideRows = tuple[tuple[float, float, float], ...]
+
+
 @lru_cache(maxsize=64)
-def _halfplane_rows(polygon: Polygon) -> tuple[tuple[float, float, float], ...]:
-    """Rows ``(n_x, n_y, b)`` of a CCW convex polygon, as floats (cached)."""
-    return tuple((float(a), float(b), float(c)) for a, b, c in halfplanes(polygon))
+def _halfplane_rows(polygon: Polygon) -> tuple[_SideRows, _SideRows]:
+    """Rows ``(n_x, n_y, b)`` of a CCW convex polygon as floats, for a left and a right foot: ``n_y``
+    times the foot's side (+1 left, -1 right) (cached)."""
+    rows = [(float(a), float(b), float(c)) for a, b, c in halfplanes(polygon)]
+    return tuple((a, b, c) for a, b, c in rows), tuple((a, -b, c) for a, b, c in rows)
 
 
 # ---------------------------------------------------------------------------------------
@@ -878,7 +883,7 @@ def _region_rows(
     col = {index: i for i, index in enumerate(variables)}
     if not (isinstance(region, tuple) and isinstance(region[0], tuple)):
         region = tuple(tuple(v) for v in region)
-    hp = _halfplane_rows(region)
+    left, right = _halfplane_rows(region)
     layout = []
     values: list[float] = []
     h: list[float] = []
@@ -887,23 +892,23 @@ def _region_rows(
         if step.index not in col and step.known is None:
             break
         if step.known is None:
-            side = step.foot.side
+            hp = left if step.foot is Foot.LEFT else right
             c, s = math.cos(prev_yaw), math.sin(prev_yaw)
             if prev_pose is None:  # the previous foot is a variable too
                 layout.append((col[step.index], col[prev_index]))
                 for a, b, bound in hp:
-                    cdx, cdy = a * c - b * side * s, a * s + b * side * c
+                    cdx, cdy = a * c - b * s, a * s + b * c
                     values += (cdx, cdy, -cdx, -cdy)
                     h.append(bound)
             else:
                 layout.append((col[step.index], -1))
                 px, py = prev_pose.x, prev_pose.y
                 for a, b, bound in hp:
-                    cdx, cdy = a * c - b * side * s, a * s + b * side * c
+                    cdx, cdy = a * c - b * s, a * s + b * c
                     values += (cdx, cdy)
                     h.append(bound + (cdx * px + cdy * py))
         prev_pose, prev_yaw, prev_index = step.known, step.yaw, step.index
-    return _region_index(tuple(layout), n, len(variables), len(hp)), values, h
+    return _region_index(tuple(layout), n, len(variables), len(left)), values, h
 
 
 # ---------------------------------------------------------------------------------------

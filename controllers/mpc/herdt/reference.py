@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import bisect
 import math
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
@@ -37,13 +39,37 @@ class Reference:
     v: np.ndarray  # (N, 2) [m/s]
     yaw: np.ndarray  # (N + 1,) [rad], at t0 and the N samples
     times: np.ndarray  # (N + 1,) [s] from t0
+    # ``yaw`` and ``times`` as floats, when known
+    yaw_values: Sequence[float] | None = field(default=None, repr=False, compare=False)
+    time_values: Sequence[float] | None = field(default=None, repr=False, compare=False)
+
+    def yaw_at(self, t: Sequence[float]) -> list[float]:
+        """The yaw [rad] at the times ``t`` [s] from t0: ``np.interp(t, times, yaw)`` (the same
+        operations, so the same values), linear between the samples and held beyond them."""
+        xp = self.times.tolist() if self.time_values is None else self.time_values
+        fp = self.yaw.tolist() if self.yaw_values is None else self.yaw_values
+        last = len(xp) - 1
+        out = []
+        for x in t:
+            j = bisect.bisect_right(xp, x) - 1
+            if j < 0:
+                out.append(fp[0])
+            elif j >= last:
+                out.append(fp[last])
+            elif xp[j] == x:
+                out.append(fp[j])
+            else:
+                slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+                out.append(slope * (x - xp[j]) + fp[j])
+        return out
 
 
 @lru_cache(maxsize=512)
 def _preview_grid(
     intervals: tuple[float, ...], position_gain: float, yaw_gain: float
-) -> tuple[tuple[float, ...], tuple[float, ...], np.ndarray]:
-    """Per interval the decays ``1 - exp(-k d)`` of the position and yaw laws; the sample times (cached)."""
+) -> tuple[tuple[float, ...], tuple[float, ...], np.ndarray, tuple[float, ...]]:
+    """Per interval the decays ``1 - exp(-k d)`` of the position and yaw laws; the sample times,
+    as an array and as floats (cached)."""
     decays = tuple(1.0 - math.exp(-position_gain * d) for d in intervals)
     turns = tuple(1.0 - math.exp(-yaw_gain * d) for d in intervals)
     times = [0.0]
@@ -51,7 +77,7 @@ def _preview_grid(
         times.append(times[-1] + d)
     array = np.array(times)
     array.flags.writeable = False
-    return decays, turns, array
+    return decays, turns, array, tuple(times)
 
 
 def preview_reference(body: Pose2, goal: Pose2, intervals: tuple[float, ...], p: HerdtMpcParams) -> Reference:
@@ -62,7 +88,7 @@ def preview_reference(body: Pose2, goal: Pose2, intervals: tuple[float, ...], p:
     :func:`saturate_body` inlined (the same operations, so the same values); what depends
     on the grid only is cached.
     """
-    decays, turns, times = _preview_grid(intervals, p.position_gain, p.yaw_gain)
+    decays, turns, times, time_values = _preview_grid(intervals, p.position_gain, p.yaw_gain)
     fwd, back, lat = p.max_forward_speed, p.max_backward_speed, p.max_lateral_speed
     x, y, yaw = body.x, body.y, body.yaw
     gx, gy = goal.x, goal.y
@@ -90,4 +116,4 @@ def preview_reference(body: Pose2, goal: Pose2, intervals: tuple[float, ...], p:
         x, y, yaw = x + vx * d, y + vy * d, yaw + w * d
         v.append((vx, vy))
         yaws.append(yaw)
-    return Reference(np.array(v), np.array(yaws), times)
+    return Reference(np.array(v), np.array(yaws), times, yaws, time_values)

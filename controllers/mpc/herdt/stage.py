@@ -96,7 +96,7 @@ class HerdtMpc(LocomotionStage):
                     prepare_grid(intervals, robot.zeta, p.sampling_period, weights, window)
         self._cycles: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # see _cycles_ago
         self._layouts: dict[tuple[int, int, int], _Layout] = {}  # see _support_layout
-        self._touchdowns: dict[tuple[int, int, int], np.ndarray] = {}  # see _touchdown_times
+        self._touchdowns: dict[tuple[int, int, int], tuple[float, ...]] = {}  # see _touchdown_times
         self._last_hull: tuple[Pose2, Pose2, tuple[tuple[float, float], ...]] | None = None  # see _hull
         self._reset_state()
 
@@ -354,10 +354,10 @@ class HerdtMpc(LocomotionStage):
     def _foot_yaws(self, ref: Reference, grid: list[int], k: int) -> list[StepPreview]:
         """Previewed footsteps landing within the horizon, with their yaws (before the QP)."""
         times = self._touchdown_times(k - self._origin, grid[-1] - self._origin)
-        if not len(times):
+        if not times:
             return []
         lo, hi = self.yaw_range
-        yaw_refs = np.interp(times, ref.times, ref.yaw).tolist()
+        yaw_refs = ref.yaw_at(times)
         steps: list[StepPreview] = []
         prev_yaw = self._support_pose.yaw
         foot, other = self._swing, self._swing.other
@@ -376,7 +376,7 @@ class HerdtMpc(LocomotionStage):
             foot, other, side = other, foot, -side
         return steps
 
-    def _touchdown_times(self, now: int, end: int) -> np.ndarray:
+    def _touchdown_times(self, now: int, end: int) -> tuple[float, ...]:
         """Times [s] from now of the touchdowns before the last sample (cycles from the step's start;
         cached on them and the current double support)."""
         key = (now, end, self._ds_cycles)
@@ -391,8 +391,7 @@ class HerdtMpc(LocomotionStage):
                     break
                 touchdowns.append(origin)
                 i += 1
-            times = self._touchdowns[key] = np.array([(t - now) * self.dt for t in touchdowns])
-            times.flags.writeable = False
+            times = self._touchdowns[key] = tuple((t - now) * self.dt for t in touchdowns)
         return times
 
     def _support_plan(self, grid: list[int], steps: list[StepPreview]) -> SupportPlan:
