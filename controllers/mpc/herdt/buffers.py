@@ -120,12 +120,11 @@ class _History:
     def append(self, xy: tuple[float, float]) -> None:
         """Record this cycle's position, dropping the oldest."""
         self._i = i = (self._i + 1) % self.size
-        row = self._xy[i]
         x, y = float(xy[0]), float(xy[1])
-        self._sum[0] += x - float(row[0])
-        self._sum[1] += y - float(row[1])
-        row[0] = x
-        row[1] = y
+        old_x, old_y = self._xy[i].tolist()
+        self._sum[0] += x - old_x
+        self._sum[1] += y - old_y
+        self._xy[i] = x, y
 
     def back(self, cycles: int) -> tuple[float, float]:
         """Position ``cycles`` cycles ago (the oldest kept beyond the window)."""
@@ -152,9 +151,7 @@ class _Ring:
     def append(self, x: float, y: float) -> None:
         """Record this cycle's point, dropping the oldest."""
         self._i = i = (self._i + 1) % self.size
-        row = self._xy[i]
-        row[0] = x
-        row[1] = y
+        self._xy[i] = x, y
 
     def back_many(self, cycles: np.ndarray) -> np.ndarray:
         """Points (K, 2) ``cycles[i]`` cycles ago, each at most ``size - 1``."""

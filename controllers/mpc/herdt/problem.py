@@ -299,12 +299,13 @@ class HerdtQp:
         :meth:`variables_from_array` of ``x``'s jerks, as a shift of its offsets.
         """
         z2 = self.zeta * self.zeta
-        n = self.n_jerk
+        n = len(self.intervals)
+        half = len(x) // 2  # where the y axis starts
         d0 = self.intervals[0]
-        y = x.reshape(2, -1).copy()
-        y[0, :n] += (self.c_x[2] + d0 * float(u0[0])) / z2 - y[0, 0]
-        y[1, :n] += (self.c_y[2] + d0 * float(u0[1])) / z2 - y[1, 0]
-        return y.ravel()
+        y = x.copy()
+        y[:n] += (self.c_x[2] + d0 * float(u0[0])) / z2 - x[0]
+        y[half : half + n] += (self.c_y[2] + d0 * float(u0[1])) / z2 - x[half]
+        return y
 
     def unpack(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[int, Pose2]]:
         """Jerks along x and y [m/s^3] and every previewed footstep pose by number."""

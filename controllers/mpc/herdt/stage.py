@@ -89,7 +89,8 @@ class HerdtMpc(LocomotionStage):
         # alone, computed here for every first interval when that fits the grid caches
         # (else each grid is computed at its first solve, and cached)
         self._intervals = {gap: self._grid_intervals(gap) for gap in range(1, self.k_T + 1)}
-        weights = (p.weight_velocity, p.weight_zmp, p.weight_jerk)
+        self._weights = weights = (p.weight_velocity, p.weight_zmp, p.weight_jerk)
+        self._windows = {mode: self._velocity_window(mode) for mode in (WALK, STAND)}
         if self.k_T <= PREPARED_GRIDS_MAX and p.horizon <= PREPARED_HORIZON_MAX:
             for intervals in self._intervals.values():
                 for window in {None, self._velocity_window(WALK)}:
@@ -510,7 +511,7 @@ class HerdtMpc(LocomotionStage):
             steps = self._foot_yaws(ref, grid, k)
             plan = self._support_plan(grid, steps)
             support_pose = self._support_pose
-        window = self._velocity_window(self._mode)
+        window = self._windows[self._mode]
         tracked_v = ref_v
         if window is not None:
             tracked_v = window_reference(intervals, ref_v, window, self._past_reference)
@@ -531,7 +532,7 @@ class HerdtMpc(LocomotionStage):
             region=self.region,
             margin=p.zmp_margin,
             sole_margin=max(p.zmp_margin, p.liftoff_margin) if self._mode == WALK else None,
-            weights=(p.weight_velocity, p.weight_zmp, p.weight_jerk),
+            weights=self._weights,
             terminal_capture=p.terminal_constraint == "capture",
             zmp_offset=self._zmp_offset,
         )
