@@ -41,7 +41,9 @@ Build (what a real-time implementation computes once, and what per solve):
   scaled ``P``, its scale and the inverse ``L^-1`` of its Cholesky factor (from ``H_EE``'s
   and the footstep block's Schur complement, :func:`_block_inverse_factor`: what the DAQP
   back-end works with), the gradient maps, the ZMP rows' layout and their rows ``K_j`` on
-  the variables (twice, one copy per axis);
+  the variables (twice, one copy per axis); the stage computes those of the solves at every
+  sampling period of a step when it is built (:func:`prepare_pattern`), the others are
+  computed at their first solve;
 - per solve: the residuals ``[V0 - v_ref; Z0 - r; xdd_0]`` (one product with the augmented
   state, the past COM positions in the window, the reference ``r0``), the gradient ``q``,
   the sole normals rotated by the previewed yaws (one table row per sole, gathered for every
@@ -536,6 +538,21 @@ def prepare_grid(
     _grid_terms(intervals, zeta, sampling_period, weights, velocity_window)
     if velocity_window is not None:
         _reference_window(intervals, velocity_window)
+
+
+def prepare_pattern(
+    plan: SupportPlan,
+    intervals: tuple[float, ...],
+    zeta: float,
+    sampling_period: float,
+    weights: tuple[float, float, float],
+    velocity_window: float | None,
+    terminal_capture: bool,
+) -> None:
+    """Compute and cache what a solve on this grid reads of ``plan``'s support pattern (its
+    structure only: any plan of the same pattern will do; :func:`build_qp`'s arguments)."""
+    grid = _grid_terms(intervals, zeta, sampling_period, weights, velocity_window)
+    _pattern_terms(grid, plan.pattern, terminal_capture)
 
 
 OBJECTIVE_SCALE = 1.0

@@ -21,6 +21,7 @@ from controllers.mpc.herdt.problem import (
     SupportPlan,
     build_qp,
     prepare_grid,
+    prepare_pattern,
     window_reference,
 )
 from controllers.mpc.herdt.reference import Reference, preview_reference
@@ -91,14 +92,15 @@ class HerdtMpc(LocomotionStage):
         self._intervals = {gap: self._grid_intervals(gap) for gap in range(1, self.k_T + 1)}
         self._weights = weights = (p.weight_velocity, p.weight_zmp, p.weight_jerk)
         self._windows = {mode: self._velocity_window(mode) for mode in (WALK, STAND)}
-        if self.k_T <= PREPARED_GRIDS_MAX and p.horizon <= PREPARED_HORIZON_MAX:
-            for intervals in self._intervals.values():
-                for window in {None, self._velocity_window(WALK)}:
-                    prepare_grid(intervals, robot.zeta, p.sampling_period, weights, window)
         self._cycles: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # see _cycles_ago
         self._layouts: dict[tuple[int, int, int], _Layout] = {}  # see _support_layout
         self._touchdowns: dict[tuple[int, int, int], tuple[float, ...]] = {}  # see _touchdown_times
         self._last_hull: tuple[Pose2, Pose2, tuple[tuple[float, float], ...]] | None = None  # see _hull
+        if self.k_T <= PREPARED_GRIDS_MAX and p.horizon <= PREPARED_HORIZON_MAX:
+            for intervals in self._intervals.values():
+                for window in {None, self._velocity_window(WALK)}:
+                    prepare_grid(intervals, robot.zeta, p.sampling_period, weights, window)
+            self._prepare_patterns()
         self._reset_state()
 
     # -- bookkeeping -------------------------------------------------------------------
@@ -141,6 +143,56 @@ class HerdtMpc(LocomotionStage):
         self._cx, self._cy = self._measured_state(obs)
         self._history.fill(obs.p_world_com[:2])
         self._trunk_yaw = obs.T_world_body.yaw
+
+    def _prepare_patterns(self) -> None:
+        """Compute the pattern terms of the solves at every sampling period of a step, standing too.
+
+        Solving every sampling period from a step's start (the default re-planning) meets
+        only the grid whose first interval is a whole period, and on it these patterns: at
+        each sampling period of a step (after a double support between steps or after
+        standing), the first footstep frozen or not, a double support's hull of 4 to 8
+        vertices; and standing. Only a plan's structure matters, so these plans are
+        placeholders on a timeline from cycle 0 (this sets the timeline: call before
+        :meth:`_reset_state`). Other patterns are computed at their first solve, and cached.
+        """
+        p = self.params
+        intervals = self._intervals[self.k_T]
+        terminal = p.terminal_constraint == "capture"
+        n = p.horizon
+        pose = Pose2(0.0, 0.0, 0.0)
+        hulls = [tuple((float(i), 0.0) for i in range(size)) for size in range(4, 9)]  # their sizes matter
+
+        def prepare(plan: SupportPlan, mode: str) -> None:
+            prepare_pattern(
+                plan, intervals, self.zeta, p.sampling_period, self._weights, self._windows[mode], terminal
+            )
+
+        for hull in hulls:
+            feet = (FootRef(0.0, pose=pose),)
+            prepare(
+                SupportPlan(feet, (0,) * n, (-1,) * n, (1.0,) * n, (0,) * n, (hull,), ((0.0, 0.0),) * n),
+                STAND,
+            )
+        self._origin = 0
+        for ds in {self.k_ds, self.k_start}:
+            self._ds_cycles = ds
+            length = ds + self.k_ss
+            for rel in range(0, length, self.k_T):
+                grid, _ = self._grid(rel)
+                n_steps = len(self._touchdown_times(rel, grid[-1]))
+                foot, previous, share, hull, centre_u = self._support_plan_layout(grid, n_steps)
+                centre = tuple(None if u is None else (0.0, 0.0) for u in centre_u)
+                frozen = (False, True) if n_steps and length - rel <= self.k_freeze else (False,)
+                for first_known in frozen:
+                    feet = (
+                        FootRef(0.0, pose=pose),
+                        *(
+                            FootRef(0.0, pose=pose if i == 0 and first_known else None, index=i + 1)
+                            for i in range(n_steps)
+                        ),
+                    )
+                    for polygons in [(polygon,) for polygon in hulls] if hull[0] == 0 else [()]:
+                        prepare(SupportPlan(feet, foot, previous, share, hull, polygons, centre), WALK)
 
     def _cycles_ago(self, t: np.ndarray) -> np.ndarray:
         """Cycles from each ``t <= 0`` s to now, at most the rings' (kept for the grids' read-only ``t``)."""
@@ -397,11 +449,7 @@ class HerdtMpc(LocomotionStage):
 
     def _support_plan(self, grid: list[int], steps: list[StepPreview]) -> SupportPlan:
         """What holds the ZMP at each walking sample (module docstring, :meth:`_support_layout`)."""
-        key = (grid[0] - self._origin, self._ds_cycles, len(steps))
-        layout = self._layouts.get(key)
-        if layout is None:
-            layout = self._layouts[key] = self._support_layout(grid, len(steps))
-        foot, previous, share, hull, centre_u = layout
+        foot, previous, share, hull, centre_u = self._support_plan_layout(grid, len(steps))
         feet = (
             FootRef(self._support_pose.yaw, pose=self._support_pose),
             *(FootRef(step.yaw, pose=step.known, index=step.index) for step in steps),
@@ -416,6 +464,14 @@ class HerdtMpc(LocomotionStage):
                     None if u is None else (x0 + u * (x1 - x0), y0 + u * (y1 - y0)) for u in centre_u
                 )
         return SupportPlan(feet, foot, previous, share, hull, hulls, centre)
+
+    def _support_plan_layout(self, grid: list[int], n_steps: int) -> _Layout:
+        """:meth:`_support_layout`, cached on the grid's position in the timeline and the footsteps."""
+        key = (grid[0] - self._origin, self._ds_cycles, n_steps)
+        layout = self._layouts.get(key)
+        if layout is None:
+            layout = self._layouts[key] = self._support_layout(grid, n_steps)
+        return layout
 
     def _support_layout(self, grid: list[int], n_steps: int) -> _Layout:
         """Which sole holds each sample, relative to the timeline (cached on its position there).
