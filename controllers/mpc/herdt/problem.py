@@ -41,7 +41,9 @@ Build (what a real-time implementation computes once, and what per solve):
   scaled ``P``, its scale and the inverse ``L^-1`` of its Cholesky factor (from ``H_EE``'s
   and the footstep block's Schur complement, :func:`_block_inverse_factor`: what the DAQP
   back-end works with), the gradient maps, the ZMP rows' layout and their rows ``K_j`` on
-  the variables (twice, one copy per axis);
+  the variables (twice, one copy per axis); the stage computes those of the solves at every
+  sampling period of a step when it is built (:func:`prepare_pattern`), the others are
+  computed at their first solve;
 - per solve: the residuals ``[V0 - v_ref; Z0 - r; xdd_0]`` (one product with the augmented
   state, the past COM positions in the window, the reference ``r0``), the gradient ``q``,
   the sole normals rotated by the previewed yaws (one table row per sole, gathered for every
@@ -184,14 +186,18 @@ class _Pattern:
 
     def __init__(self, plan: SupportPlan) -> None:
         self.plan = plan  # the first plan of this pattern (what the terms are computed from)
+        centre = plan.centre
+        centred = ()  # the samples whose reference is overridden
+        if centre.count(None) != len(centre):
+            centred = tuple(j for j, c in enumerate(centre) if c is not None)
         self.key = (
             plan.columns,
             plan.foot,
             plan.previous,
             plan.share,
             plan.hull,
-            tuple(len(h) for h in plan.hulls),
-            tuple(c is not None for c in plan.centre),
+            tuple(map(len, plan.hulls)),
+            centred,
         )
         self._hash = hash(self.key)
 
@@ -288,19 +294,20 @@ class HerdtQp:
         y[1, n:] = fy
         return y.ravel()
 
-    def shifted(self, x: np.ndarray, u0: np.ndarray) -> np.ndarray:
+    def shifted(self, x: np.ndarray, u0: Sequence[float]) -> np.ndarray:
         """The solver variables of a solution ``x`` on the same samples whose first jerks were ``u0`` (2,).
 
         The same jerks and footsteps from this problem's initial state and first interval:
         :meth:`variables_from_array` of ``x``'s jerks, as a shift of its offsets.
         """
         z2 = self.zeta * self.zeta
-        n = self.n_jerk
+        n = len(self.intervals)
+        half = len(x) // 2  # where the y axis starts
         d0 = self.intervals[0]
-        y = x.reshape(2, -1).copy()
-        y[0, :n] += (self.c_x[2] + d0 * float(u0[0])) / z2 - y[0, 0]
-        y[1, :n] += (self.c_y[2] + d0 * float(u0[1])) / z2 - y[1, 0]
-        return y.ravel()
+        y = x.copy()
+        y[:n] += (self.c_x[2] + d0 * float(u0[0])) / z2 - x[0]
+        y[half : half + n] += (self.c_y[2] + d0 * float(u0[1])) / z2 - x[half]
+        return y
 
     def unpack(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[int, Pose2]]:
         """Jerks along x and y [m/s^3] and every previewed footstep pose by number."""
@@ -533,6 +540,21 @@ def prepare_grid(
         _reference_window(intervals, velocity_window)
 
 
+def prepare_pattern(
+    plan: SupportPlan,
+    intervals: tuple[float, ...],
+    zeta: float,
+    sampling_period: float,
+    weights: tuple[float, float, float],
+    velocity_window: float | None,
+    terminal_capture: bool,
+) -> None:
+    """Compute and cache what a solve on this grid reads of ``plan``'s support pattern (its
+    structure only: any plan of the same pattern will do; :func:`build_qp`'s arguments)."""
+    grid = _grid_terms(intervals, zeta, sampling_period, weights, velocity_window)
+    _pattern_terms(grid, plan.pattern, terminal_capture)
+
+
 OBJECTIVE_SCALE = 1.0
 """Largest diagonal entry of the solver's Hessian after the objective is scaled (module doc)."""
 
@@ -559,6 +581,7 @@ class _PatternTerms:
     rows_sample: np.ndarray  # (R,) int
     rows_source: np.ndarray  # (R,) int
     Zc_rows: np.ndarray  # (R, 4) the CoP (or capture point) of each row's sample on ``C``
+    state_map: np.ndarray  # (2 N + 1 + R, 4) [grid.residual_map; Zc_rows]: all that is read of ``C``
     KK: np.ndarray  # (R, 2 (N + m)), [K, K]
     transfers: tuple[int, ...]  # the transfer samples in order
     inverse_factor: np.ndarray | None  # L^-1 with P = L L', None when P is not positive definite
@@ -635,6 +658,7 @@ def _pattern_terms(grid: _GridTerms, pattern: _Pattern, terminal: bool) -> _Patt
         rows_sample += [n] * len(last)
         rows_source += last
     rows_sample_array = np.array(rows_sample, dtype=np.intp)
+    Zc_rows = grid.Zc[rows_sample_array]
     KK = np.empty((len(rows_sample), 2 * half))
     KK[:, :n] = grid.Zu_c[rows_sample_array]
     np.negative(S_con[rows_sample_array], out=KK[:, n:half])
@@ -642,10 +666,10 @@ def _pattern_terms(grid: _GridTerms, pattern: _Pattern, terminal: bool) -> _Patt
     terms = _PatternTerms(
         m=m, P=P, Q=Q, r_foot=r_foot, centred=tuple(j for j, c in enumerate(plan.centre) if c is not None),
         rows_sample=rows_sample_array, rows_source=np.array(rows_source, dtype=np.intp),
-        Zc_rows=grid.Zc[rows_sample_array], KK=KK, transfers=tuple(transfers),
+        Zc_rows=Zc_rows, state_map=np.vstack((grid.residual_map, Zc_rows)), KK=KK, transfers=tuple(transfers),
         inverse_factor=_block_inverse_factor(grid, H_EF, H_FF, scale),
     )  # fmt: skip
-    for array in (P, Q, r_foot, terms.rows_sample, terms.rows_source, terms.Zc_rows, KK):
+    for array in (P, Q, r_foot, terms.rows_sample, terms.rows_source, Zc_rows, terms.state_map, KK):
         array.flags.writeable = False
     return terms
 
@@ -690,10 +714,15 @@ def _halfplane_table(polygon: Polygon, margin: float) -> np.ndarray:
     return table
 
 
+_SideRows = tuple[tuple[float, float, float], ...]
+
+
 @lru_cache(maxsize=64)
-def _halfplane_rows(polygon: Polygon) -> tuple[tuple[float, float, float], ...]:
-    """Rows ``(n_x, n_y, b)`` of a CCW convex polygon, as floats (cached)."""
-    return tuple((float(a), float(b), float(c)) for a, b, c in halfplanes(polygon))
+def _halfplane_rows(polygon: Polygon) -> tuple[_SideRows, _SideRows]:
+    """Rows ``(n_x, n_y, b)`` of a CCW convex polygon as floats, for a left and a right foot: ``n_y``
+    times the foot's side (+1 left, -1 right) (cached)."""
+    rows = [(float(a), float(b), float(c)) for a, b, c in halfplanes(polygon)]
+    return tuple((a, b, c) for a, b, c in rows), tuple((a, -b, c) for a, b, c in rows)
 
 
 # ---------------------------------------------------------------------------------------
@@ -757,7 +786,8 @@ def build_qp(
     C = np.array(((c_x[0], c_y[0]), (c_x[1], c_y[1]), (c_x[2], c_y[2]), zmp_offset))  # (4, 2)
     # the residuals the gradient maps: [V0 - v_ref; Z0 - r; xdd_0], (2 N + 1, 2); the
     # differences taken first, as small as the tracking errors
-    residuals = grid.residual_map @ C
+    state = pt.state_map @ C  # the residuals' and the ZMP rows' parts in C, at once
+    residuals = state[: 2 * n + 1]
     v0 = residuals[:n]
     if grid.window is not None and (k := len(grid.window.t_past)):
         v0[:k] -= past_com(grid.window.t_past) / grid.window.window
@@ -799,9 +829,10 @@ def build_qp(
     G = np.zeros((count + len(region_h), 2 * (n + pt.m)))
     np.multiply(normals.repeat(n + pt.m, axis=1), pt.KK, out=G[:count])
     h = np.empty(count + len(region_h))
-    offsets = pt.Zc_rows @ C
+    offsets = state[2 * n + 1 :]
     offsets *= normals
-    np.subtract(rows[:, 2], offsets.sum(axis=1), out=h[:count])
+    np.add(offsets[:, 0], offsets[:, 1], out=h[:count])  # n' p_j
+    np.subtract(rows[:, 2], h[:count], out=h[:count])
     if region_h:
         np.put(G[count:], region_index, region_values)
         h[count:] = region_h
@@ -870,7 +901,7 @@ def _region_rows(
     col = {index: i for i, index in enumerate(variables)}
     if not (isinstance(region, tuple) and isinstance(region[0], tuple)):
         region = tuple(tuple(v) for v in region)
-    hp = _halfplane_rows(region)
+    left, right = _halfplane_rows(region)
     layout = []
     values: list[float] = []
     h: list[float] = []
@@ -879,23 +910,23 @@ def _region_rows(
         if step.index not in col and step.known is None:
             break
         if step.known is None:
-            side = step.foot.side
+            hp = left if step.foot is Foot.LEFT else right
             c, s = math.cos(prev_yaw), math.sin(prev_yaw)
             if prev_pose is None:  # the previous foot is a variable too
                 layout.append((col[step.index], col[prev_index]))
                 for a, b, bound in hp:
-                    cdx, cdy = a * c - b * side * s, a * s + b * side * c
+                    cdx, cdy = a * c - b * s, a * s + b * c
                     values += (cdx, cdy, -cdx, -cdy)
                     h.append(bound)
             else:
                 layout.append((col[step.index], -1))
                 px, py = prev_pose.x, prev_pose.y
                 for a, b, bound in hp:
-                    cdx, cdy = a * c - b * side * s, a * s + b * side * c
+                    cdx, cdy = a * c - b * s, a * s + b * c
                     values += (cdx, cdy)
                     h.append(bound + (cdx * px + cdy * py))
         prev_pose, prev_yaw, prev_index = step.known, step.yaw, step.index
-    return _region_index(tuple(layout), n, len(variables), len(hp)), values, h
+    return _region_index(tuple(layout), n, len(variables), len(left)), values, h
 
 
 # ---------------------------------------------------------------------------------------

@@ -21,6 +21,7 @@ from controllers.mpc.herdt.problem import (
     SupportPlan,
     build_qp,
     prepare_grid,
+    prepare_pattern,
     window_reference,
 )
 from controllers.mpc.herdt.reference import Reference, preview_reference
@@ -89,15 +90,17 @@ class HerdtMpc(LocomotionStage):
         # alone, computed here for every first interval when that fits the grid caches
         # (else each grid is computed at its first solve, and cached)
         self._intervals = {gap: self._grid_intervals(gap) for gap in range(1, self.k_T + 1)}
-        weights = (p.weight_velocity, p.weight_zmp, p.weight_jerk)
+        self._weights = weights = (p.weight_velocity, p.weight_zmp, p.weight_jerk)
+        self._windows = {mode: self._velocity_window(mode) for mode in (WALK, STAND)}
+        self._cycles: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # see _cycles_ago
+        self._layouts: dict[tuple[int, int, int], _Layout] = {}  # see _support_layout
+        self._touchdowns: dict[tuple[int, int, int], tuple[float, ...]] = {}  # see _touchdown_times
+        self._last_hull: tuple[Pose2, Pose2, tuple[tuple[float, float], ...]] | None = None  # see _hull
         if self.k_T <= PREPARED_GRIDS_MAX and p.horizon <= PREPARED_HORIZON_MAX:
             for intervals in self._intervals.values():
                 for window in {None, self._velocity_window(WALK)}:
                     prepare_grid(intervals, robot.zeta, p.sampling_period, weights, window)
-        self._cycles: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # see _cycles_ago
-        self._layouts: dict[tuple[int, int, int], _Layout] = {}  # see _support_layout
-        self._touchdowns: dict[tuple[int, int, int], np.ndarray] = {}  # see _touchdown_times
-        self._last_hull: tuple[Pose2, Pose2, tuple[tuple[float, float], ...]] | None = None  # see _hull
+            self._prepare_patterns()
         self._reset_state()
 
     # -- bookkeeping -------------------------------------------------------------------
@@ -141,6 +144,56 @@ class HerdtMpc(LocomotionStage):
         self._history.fill(obs.p_world_com[:2])
         self._trunk_yaw = obs.T_world_body.yaw
 
+    def _prepare_patterns(self) -> None:
+        """Compute the pattern terms of the solves at every sampling period of a step, standing too.
+
+        Solving every sampling period from a step's start (the default re-planning) meets
+        only the grid whose first interval is a whole period, and on it these patterns: at
+        each sampling period of a step (after a double support between steps or after
+        standing), the first footstep frozen or not, a double support's hull of 4 to 8
+        vertices; and standing. Only a plan's structure matters, so these plans are
+        placeholders on a timeline from cycle 0 (this sets the timeline: call before
+        :meth:`_reset_state`). Other patterns are computed at their first solve, and cached.
+        """
+        p = self.params
+        intervals = self._intervals[self.k_T]
+        terminal = p.terminal_constraint == "capture"
+        n = p.horizon
+        pose = Pose2(0.0, 0.0, 0.0)
+        hulls = [tuple((float(i), 0.0) for i in range(size)) for size in range(4, 9)]  # their sizes matter
+
+        def prepare(plan: SupportPlan, mode: str) -> None:
+            prepare_pattern(
+                plan, intervals, self.zeta, p.sampling_period, self._weights, self._windows[mode], terminal
+            )
+
+        for hull in hulls:
+            feet = (FootRef(0.0, pose=pose),)
+            prepare(
+                SupportPlan(feet, (0,) * n, (-1,) * n, (1.0,) * n, (0,) * n, (hull,), ((0.0, 0.0),) * n),
+                STAND,
+            )
+        self._origin = 0
+        for ds in {self.k_ds, self.k_start}:
+            self._ds_cycles = ds
+            length = ds + self.k_ss
+            for rel in range(0, length, self.k_T):
+                grid, _ = self._grid(rel)
+                n_steps = len(self._touchdown_times(rel, grid[-1]))
+                foot, previous, share, hull, centre_u = self._support_plan_layout(grid, n_steps)
+                centre = tuple(None if u is None else (0.0, 0.0) for u in centre_u)
+                frozen = (False, True) if n_steps and length - rel <= self.k_freeze else (False,)
+                for first_known in frozen:
+                    feet = (
+                        FootRef(0.0, pose=pose),
+                        *(
+                            FootRef(0.0, pose=pose if i == 0 and first_known else None, index=i + 1)
+                            for i in range(n_steps)
+                        ),
+                    )
+                    for polygons in [(polygon,) for polygon in hulls] if hull[0] == 0 else [()]:
+                        prepare(SupportPlan(feet, foot, previous, share, hull, polygons, centre), WALK)
+
     def _cycles_ago(self, t: np.ndarray) -> np.ndarray:
         """Cycles from each ``t <= 0`` s to now, at most the rings' (kept for the grids' read-only ``t``)."""
         known = self._cycles.get(id(t))
@@ -154,9 +207,10 @@ class HerdtMpc(LocomotionStage):
     def _past_reference(self, t: np.ndarray) -> np.ndarray:
         """Reference displacements (K, 2) from each ``t <= 0`` s ago to now [m] (zero while standing).
 
-        Both rings keep the same number of cycles (``_cycles_ago``).
+        Both rings keep the same number of cycles (``_cycles_ago``); the reference ring's
+        newest point is ``_ref_path``.
         """
-        return np.subtract(self._ref_path, self._ref_history.back_many(self._cycles_ago(t)))
+        return self._ref_history.change_since(self._cycles_ago(t))
 
     def _past(self, t: np.ndarray) -> np.ndarray:
         """Measured COM positions (K, 2) at each ``t <= 0`` s from now (the oldest kept before that)."""
@@ -353,28 +407,29 @@ class HerdtMpc(LocomotionStage):
     def _foot_yaws(self, ref: Reference, grid: list[int], k: int) -> list[StepPreview]:
         """Previewed footsteps landing within the horizon, with their yaws (before the QP)."""
         times = self._touchdown_times(k - self._origin, grid[-1] - self._origin)
-        if not len(times):
+        if not times:
             return []
         lo, hi = self.yaw_range
-        yaw_refs = np.interp(times, ref.times, ref.yaw).tolist()
+        yaw_refs = ref.yaw_at(times)
         steps: list[StepPreview] = []
         prev_yaw = self._support_pose.yaw
-        foot = self._swing
+        foot, other = self._swing, self._swing.other
+        side = foot.side
         number = self._stats.touchdowns + 1
+        known = self._target if self._frozen else None  # the first footstep's frozen pose
         for i, yaw_ref in enumerate(yaw_refs):
-            rel = wrap_angle(yaw_ref - prev_yaw) * foot.side
-            rel = min(max(rel, lo), hi)
-            yaw = prev_yaw + foot.side * rel
-            known = None
-            if i == 0 and self._frozen and self._target is not None:
-                known = self._target
+            if known is None:
+                rel = wrap_angle(yaw_ref - prev_yaw) * side
+                rel = min(max(rel, lo), hi)
+                yaw = prev_yaw + side * rel
+            else:
                 yaw = known.yaw
             steps.append(StepPreview(number + i, foot, yaw, known))
-            prev_yaw = yaw
-            foot = foot.other
+            prev_yaw, known = yaw, None
+            foot, other, side = other, foot, -side
         return steps
 
-    def _touchdown_times(self, now: int, end: int) -> np.ndarray:
+    def _touchdown_times(self, now: int, end: int) -> tuple[float, ...]:
         """Times [s] from now of the touchdowns before the last sample (cycles from the step's start;
         cached on them and the current double support)."""
         key = (now, end, self._ds_cycles)
@@ -389,17 +444,12 @@ class HerdtMpc(LocomotionStage):
                     break
                 touchdowns.append(origin)
                 i += 1
-            times = self._touchdowns[key] = np.array([(t - now) * self.dt for t in touchdowns])
-            times.flags.writeable = False
+            times = self._touchdowns[key] = tuple((t - now) * self.dt for t in touchdowns)
         return times
 
     def _support_plan(self, grid: list[int], steps: list[StepPreview]) -> SupportPlan:
         """What holds the ZMP at each walking sample (module docstring, :meth:`_support_layout`)."""
-        key = (grid[0] - self._origin, self._ds_cycles, len(steps))
-        layout = self._layouts.get(key)
-        if layout is None:
-            layout = self._layouts[key] = self._support_layout(grid, len(steps))
-        foot, previous, share, hull, centre_u = layout
+        foot, previous, share, hull, centre_u = self._support_plan_layout(grid, len(steps))
         feet = (
             FootRef(self._support_pose.yaw, pose=self._support_pose),
             *(FootRef(step.yaw, pose=step.known, index=step.index) for step in steps),
@@ -414,6 +464,14 @@ class HerdtMpc(LocomotionStage):
                     None if u is None else (x0 + u * (x1 - x0), y0 + u * (y1 - y0)) for u in centre_u
                 )
         return SupportPlan(feet, foot, previous, share, hull, hulls, centre)
+
+    def _support_plan_layout(self, grid: list[int], n_steps: int) -> _Layout:
+        """:meth:`_support_layout`, cached on the grid's position in the timeline and the footsteps."""
+        key = (grid[0] - self._origin, self._ds_cycles, n_steps)
+        layout = self._layouts.get(key)
+        if layout is None:
+            layout = self._layouts[key] = self._support_layout(grid, n_steps)
+        return layout
 
     def _support_layout(self, grid: list[int], n_steps: int) -> _Layout:
         """Which sole holds each sample, relative to the timeline (cached on its position there).
@@ -509,7 +567,7 @@ class HerdtMpc(LocomotionStage):
             steps = self._foot_yaws(ref, grid, k)
             plan = self._support_plan(grid, steps)
             support_pose = self._support_pose
-        window = self._velocity_window(self._mode)
+        window = self._windows[self._mode]
         tracked_v = ref_v
         if window is not None:
             tracked_v = window_reference(intervals, ref_v, window, self._past_reference)
@@ -530,7 +588,7 @@ class HerdtMpc(LocomotionStage):
             region=self.region,
             margin=p.zmp_margin,
             sole_margin=max(p.zmp_margin, p.liftoff_margin) if self._mode == WALK else None,
-            weights=(p.weight_velocity, p.weight_zmp, p.weight_jerk),
+            weights=self._weights,
             terminal_capture=p.terminal_constraint == "capture",
             zmp_offset=self._zmp_offset,
         )
@@ -550,7 +608,7 @@ class HerdtMpc(LocomotionStage):
             return None
         if grid == plan.boundaries:  # re-planning within the same samples: the plan's own jerks
             if qp.variables == plan.variables:  # and footsteps: the offsets move by the first one's change
-                return qp.shifted(plan.x, plan.u[:, 0])
+                return qp.shifted(plan.x, plan.first_jerk())
             u = plan.u
         elif grid[:-1] == plan.boundaries[1:]:  # one sample on: the plan's jerks after its first, then 0
             u = np.zeros_like(plan.u)
@@ -588,7 +646,8 @@ class HerdtMpc(LocomotionStage):
                 })  # fmt: skip
             return
         poses = qp.footsteps(outcome.x)
-        self._plan = _Plan(grid, qp.jerk_array(outcome.x), poses, qp.v_preview, outcome.x, qp.variables)
+        xdd0 = (qp.c_x[2], qp.c_y[2])
+        self._plan = _Plan(grid, qp.intervals, self.zeta, xdd0, poses, qp.v_preview, outcome.x, qp.variables)
         self._cx, self._cy = qp.c_x, qp.c_y  # the reference restarts where the plan does
         if self._mode == WALK and not self._frozen:
             target = poses.get(self._stats.touchdowns + 1)
