@@ -77,9 +77,11 @@ would come back through the position gain and close a loop of gain above one
 its (measured) world, the stance moved there with the support foot, and their targets moved
 back, as the current target is.
 
-**Walking from rest** is previewed: in the start double support the reference holds where it
-was, then ramps to the support sole over the last ``double_support_time``, as in every step,
-so that the law sees the ramp a horizon ahead.
+**Walking from rest** is previewed: in the start double support of a walk whose reference
+was at rest, the reference holds there, then ramps to the support sole over the last
+``double_support_time``, as in every step, so that the law sees the ramp a horizon ahead.
+A walk that starts while the reference still moves (a goal change just after a stop) ramps
+from the start of its double support.
 
 Kajita's published settings are the defaults (``preview_period`` 5 ms, a 1.6 s preview,
 ``Q_e`` 1, ``Q_x`` 0, ``R`` 1e-6). How the stage was made to walk on PyBullet is in
@@ -330,6 +332,7 @@ class PreviewControl(SteppingComStage):
         self._postponed = False
         self._landed: Foot | None = None  # the foot whose touchdown no step followed yet
         self._ds = self.params.double_support_time  # initial double support of this step
+        self._announced = False  # a walk from rest whose start ramp is previewed (holds first)
         self._samples: np.ndarray | None = None  # (M, 2) reference on the preview grid
         self._t_samples = 0.0
         self._replan_due = True
@@ -373,7 +376,7 @@ class PreviewControl(SteppingComStage):
         ds, T_step = p.double_support_time, p.step_time
         placed = s.placed
         knots = [(self._t_hold, *self._hold)]
-        if s.mode != STAND and self._ds > ds and s.t_start + self._ds - ds > self._t_hold:
+        if s.mode != STAND and self._announced and s.t_start + self._ds - ds > self._t_hold:
             # a walk from rest is previewed: the reference holds, then ramps as every step's
             knots.append((s.t_start + self._ds - ds, *self._hold))
         if s.mode == STAND:
@@ -506,6 +509,18 @@ class PreviewControl(SteppingComStage):
         self.stepping.begin(foot, t, t + p.step_time, t + self._ds)
         self._replan_due = True
 
+    def _reference_static(self, t: float) -> bool:
+        """Whether the ZMP reference is at rest at ``t``.
+
+        At rest: standing, its ramp to the stance centre over (or none needed), or held
+        before an announced start ramp. A walk is announced only from a reference at rest:
+        held where a moving reference was, the law would first have to stop the COM there.
+        """
+        s, ds = self.stepping, self.params.double_support_time
+        if s.mode == STAND:
+            return t >= self._t_hold + ds - 1e-9 or self._hold == s.stance_centre()
+        return self._announced and t <= s.t_start + self._ds - ds + 1e-9
+
     def _stand(self, t: float, hold: tuple[float, float]) -> None:
         self.stepping.stand()
         self._hold = hold
@@ -560,13 +575,17 @@ class PreviewControl(SteppingComStage):
             # a new step starts from where the reference is now (the support sole of the
             # step that just landed, or on the way to / at the centre of the stance)
             from_rest = landed is None  # not right after a touchdown
+            static = self._reference_static(t)
             if from_rest:
                 self._hold = self.reference_at(t)
                 self._t_hold = t
             self._start_step(plan.swing, t, from_rest)
+            self._announced = from_rest and static
         elif plan.swing is not s.foot:  # the plan switched feet before lift-off
+            static = self._reference_static(t)
             self._hold = self.reference_at(t)
             self._start_step(plan.swing, t, self._ds == self.params.start_double_support_time)
+            self._announced = self._ds > self.params.double_support_time and static
         s.target = plan.T_world_target
 
     def may_lift_off(self, t: float) -> bool:

@@ -14,7 +14,7 @@ from controllers.footstep.virtual_rail import VirtualRail
 from controllers.params import ParameterError
 from controllers.stacks import build_locomotion
 from controllers.types import ComState, Foot, FootstepPlan, Pose2
-from tests.conftest import run_lipm
+from tests.conftest import goals_toml, run_lipm
 from workbench.errors import ConfigError
 from workbench.plants.lipm import LipmParams, LipmPlant
 
@@ -158,6 +158,30 @@ def test_walk_from_rest_is_previewed_and_does_not_saturate(mighty):
         path=f"{SCENARIOS}/paper_a.toml",
     )
     assert summary["stats"]["zmp_saturated_cycles"] == 0
+
+
+def test_walk_started_while_the_reference_moves_is_not_held(mighty):
+    """A goal change just after a stop (the reference still on its way to the stance centre)
+    ramps from the start of the double support, without the hold of a walk from rest, and is
+    walked: held where the moving reference was, the law swung the COM off the stance."""
+    _, result, summary = run_lipm(
+        "locomotion.kind=preview",
+        "scenario.duration=12.0",
+        "scenario.stop_when_settled=0.5",
+        goals_toml((0.0, 0.25, 0.0, 0.0), (3.2, 0.25, 0.25, 90.0)),
+    )
+    assert summary["outcome"] == "reached", summary["fall_reason"]
+
+
+def test_reference_at_rest_only_standing_after_its_ramp(mighty):
+    """The start of a walk is announced (held) only from a reference at rest."""
+    loco, plant, obs = _start_walk(mighty)
+    com: PreviewControl = loco.com
+    ds = com.params.double_support_time
+    assert com._reference_static(obs.t)  # at reset: at the stance centre
+    com._stand(obs.t, (0.05, 0.02))  # a stop away from the centre: ramps over ds
+    assert not com._reference_static(obs.t + 0.5 * ds)
+    assert com._reference_static(obs.t + ds)
 
 
 def test_momentum_offset_shifts_the_command_not_the_plan(mighty):
