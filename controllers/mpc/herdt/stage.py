@@ -532,7 +532,7 @@ class HerdtMpc(LocomotionStage):
             sole_margin=max(p.zmp_margin, p.liftoff_margin) if self._mode == WALK else None,
             weights=(p.weight_velocity, p.weight_zmp, p.weight_jerk),
             terminal_capture=p.terminal_constraint == "capture",
-            zmp_offset=self._zmp_offset,
+            zmp_offset=(0.0, 0.0),  # the momentum offset: in the command only (step)
         )
         qp.v_preview = ref_v
         qp.x0 = self._warm_start(qp, grid, k)
@@ -598,6 +598,14 @@ class HerdtMpc(LocomotionStage):
     # -- the cycle -----------------------------------------------------------------------
 
     def step(self, obs: Observation, goal: Pose2, com: ComState | None = None) -> Command:
+        """One cycle: the command from the stabilizer's COM state ``com`` (measured if None).
+
+        The momentum offset ``d = com.zmp_offset`` (the CoP minus the model's ZMP) is known
+        now, not over the horizon: ``d ~ -beta xdd`` follows the commanded acceleration, so
+        held constant in the QP it would come back through the plan. The QP plans the model's
+        ZMP ``z`` (inside the soles); the reference moves under ``z``
+        (``xdd = zeta^2 (x - z)``) and the command's ZMP is the CoP ``z + d``.
+        """
         if com is None:
             com = ComState.measured_from(obs)
         p = self.params

@@ -141,14 +141,17 @@ def drive(goal: Pose2, t_stop: float, push=(0.0, 0.0), zmp_offset=(0.0, 0.0), **
     return stage, obs
 
 
-def test_build_equals_reference_walking_with_push_and_cop_offset(checked):
-    """The tests' turned walk, pushed, with a CoP offset and the transfer support: the same QP both ways."""
+def test_build_equals_reference_walking_with_push(checked):
+    """The tests' turned walk, pushed, with the transfer support: the same QP both ways.
+
+    No CoP offset: the stage keeps it out of the QP (test_herdt_offset), which the frozen
+    build would read from the stage.
+    """
     checking, coverage = checked
     checking.every = 2
     goal = Pose2(0.3, -0.1, -0.4)
     mass = get_robot("mighty").mass
-    # a CoP offset the lipm plant does not have: small, or the plan it skews topples the robot
-    stage, _ = drive(goal, 2.2, push=(0.0, 0.02 * mass), zmp_offset=(0.002, -0.001), **TRANSFER)
+    stage, _ = drive(goal, 2.2, push=(0.0, 0.02 * mass), **TRANSFER)
     assert stage.stats()["disturbance_solves"] >= 1  # the push was answered at once
     assert coverage.solves >= 100
     assert coverage.transfer >= 1 and coverage.hull >= 1
