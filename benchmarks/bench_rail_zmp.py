@@ -69,13 +69,14 @@ def main() -> None:
     if "physics" in per_stage:
         control, physics = (np.median(np.concatenate(per_stage[s])) for s in ("control", "physics"))
         print(f"  control / physics (medians, the same runs): {control / physics:.2f}x")
-        library = [np.concatenate(per_stage[s]) for s in ("sim_io", "ik_placo") if s in per_stage]
-        if library:
-            floor = np.median(np.sum(library, axis=0))
+        calls = {"sim_io": "the simulator's API", "ik_placo": "PlaCo"}
+        timed = [name for name in calls if name in per_stage]
+        if timed:
+            floor = np.median(np.sum([np.concatenate(per_stage[name]) for name in timed], axis=0))
             print(
-                f"  of the control cycle, in the simulator's and PlaCo's calls: {floor:.1f} us median "
-                f"= {floor / physics:.2f}x physics; the rest (Python, pinocchio): "
-                f"{(control - floor) / physics:.2f}x"
+                f"  of the control cycle, in {' and '.join(calls[name] for name in timed)}: "
+                f"{floor:.1f} us median = {floor / physics:.2f}x physics; the rest (Python, "
+                f"pinocchio, the plant's own reading): {(control - floor) / physics:.2f}x"
             )
     rail = VirtualRail(VirtualRailParams(), config.robot, config.dt)
     cold = []

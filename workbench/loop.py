@@ -12,6 +12,7 @@ the support polygon of both soles.
 from __future__ import annotations
 
 import contextlib
+import gc
 import math
 import time
 from collections.abc import Iterator
@@ -143,15 +144,26 @@ def build_stages(config: RunConfig) -> tuple[Any, Any, Any, Any]:
 
 
 def _loop(config, plant, locomotion, stabilizer, ik, progress) -> RunResult:
-    dt = config.dt
-    scenario = config.scenario
-    n = int(round(scenario.duration / dt))
     left0, right0 = initial_stance(config)
     with silenced_fds():
         obs = plant.reset(left0, right0)
         locomotion.reset(obs)
         stabilizer.reset(obs)
         ik.reset(obs)
+    # what the stages built stays for the run: out of the garbage collector's scans, whose
+    # full passes over it would otherwise land in a cycle's timing
+    gc.collect()
+    gc.freeze()
+    try:
+        return _cycles(config, plant, locomotion, stabilizer, ik, progress, obs)
+    finally:
+        gc.unfreeze()
+
+
+def _cycles(config, plant, locomotion, stabilizer, ik, progress, obs) -> RunResult:
+    dt = config.dt
+    scenario = config.scenario
+    n = int(round(scenario.duration / dt))
     zeta = config.robot.zeta
     clock = time.perf_counter_ns
     sub = locomotion.sub_timings_ns
