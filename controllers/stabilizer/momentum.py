@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 
+from controllers.arrays import contiguous_index
 from controllers.params import ParameterError
 from robots import GRAVITY, RobotDescription
 
@@ -47,16 +48,10 @@ class LegMomentum:
         self._model = model
         self._data = model.createData()
         joints = [model.joints[model.getJointId(n)] for n in robot.joint_names]
-        self._q_index = np.array([j.idx_q for j in joints])
-        self._v_index = np.array([j.idx_v for j in joints])
+        self._q_index = contiguous_index([j.idx_q for j in joints])
+        self._v_index = contiguous_index([j.idx_v for j in joints])
         self._q = pin.neutral(model)
         self._v = np.zeros(model.nv)
-        # the joints fill q and v after the base in joint_names order (mighty): slices, not
-        # index arrays, write them
-        n = len(joints)
-        q_last, v_last = list(range(7, 7 + n)), list(range(6, 6 + n))
-        if self._q_index.tolist() == q_last and self._v_index.tolist() == v_last:
-            self._q_index, self._v_index = slice(7, 7 + n), slice(6, 6 + n)
         self._weight = sum(inertia.mass for inertia in self._model.inertias) * GRAVITY
         self._share = min(1.0, dt / filter_time)
         self._dt = dt

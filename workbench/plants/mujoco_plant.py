@@ -40,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from controllers.arrays import contiguous_index
 from controllers.ik.placo_ik import PlacoIkParams, WholeBodyKinematics
 from controllers.params import param
 from controllers.types import Command, Observation, Pose2
@@ -131,13 +132,6 @@ def mjcf_from_urdf(robot: RobotDescription, params: MujocoParams, fixed_base: bo
     return ET.tostring(root, encoding="unicode")
 
 
-def _index(indices: list[int]) -> slice | np.ndarray:
-    """A slice where ``indices`` are contiguous and ascending (indexing then gives a view), else the array."""
-    if indices == list(range(indices[0], indices[0] + len(indices))):
-        return slice(indices[0], indices[0] + len(indices))
-    return np.array(indices)
-
-
 @PLANTS.register("mujoco")
 class MujocoPlant(Plant):
     """The robot's URDF in MuJoCo: position-servoed joints, measured COM, CoP and contacts."""
@@ -158,8 +152,8 @@ class MujocoPlant(Plant):
         self._root = model.body("trunk").id if robot.trunk_frame == "trunk" else 1
         self._floor = model.geom("floor").id
         joints = [model.joint(name) for name in robot.joint_names]
-        self._qpos = _index([int(j.qposadr[0]) for j in joints])
-        self._qvel = _index([int(j.dofadr[0]) for j in joints])
+        self._qpos = contiguous_index([int(j.qposadr[0]) for j in joints])
+        self._qvel = contiguous_index([int(j.dofadr[0]) for j in joints])
         n = len(joints)
         self._ctrl_pos = np.arange(0, 2 * n, 2)
         self._ctrl_vel = np.arange(1, 2 * n, 2)

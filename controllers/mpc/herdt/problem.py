@@ -580,8 +580,9 @@ class _PatternTerms:
     centred: tuple[int, ...]  # the samples whose reference is overridden
     rows_sample: np.ndarray  # (R,) int
     rows_source: np.ndarray  # (R,) int
-    Zc_rows: np.ndarray  # (R, 4) the CoP (or capture point) of each row's sample on ``C``
-    state_map: np.ndarray  # (2 N + 1 + R, 4) [grid.residual_map; Zc_rows]: all that is read of ``C``
+    # (2 N + 1 + R, 4) all that is read of ``C``: the grid's residual map, then the CoP (or
+    # capture point) of each ZMP row's sample
+    state_map: np.ndarray
     KK: np.ndarray  # (R, 2 (N + m)), [K, K]
     transfers: tuple[int, ...]  # the transfer samples in order
     inverse_factor: np.ndarray | None  # L^-1 with P = L L', None when P is not positive definite
@@ -658,7 +659,6 @@ def _pattern_terms(grid: _GridTerms, pattern: _Pattern, terminal: bool) -> _Patt
         rows_sample += [n] * len(last)
         rows_source += last
     rows_sample_array = np.array(rows_sample, dtype=np.intp)
-    Zc_rows = grid.Zc[rows_sample_array]
     KK = np.empty((len(rows_sample), 2 * half))
     KK[:, :n] = grid.Zu_c[rows_sample_array]
     np.negative(S_con[rows_sample_array], out=KK[:, n:half])
@@ -666,10 +666,11 @@ def _pattern_terms(grid: _GridTerms, pattern: _Pattern, terminal: bool) -> _Patt
     terms = _PatternTerms(
         m=m, P=P, Q=Q, r_foot=r_foot, centred=tuple(j for j, c in enumerate(plan.centre) if c is not None),
         rows_sample=rows_sample_array, rows_source=np.array(rows_source, dtype=np.intp),
-        Zc_rows=Zc_rows, state_map=np.vstack((grid.residual_map, Zc_rows)), KK=KK, transfers=tuple(transfers),
+        state_map=np.vstack((grid.residual_map, grid.Zc[rows_sample_array])), KK=KK,
+        transfers=tuple(transfers),
         inverse_factor=_block_inverse_factor(grid, H_EF, H_FF, scale),
     )  # fmt: skip
-    for array in (P, Q, r_foot, terms.rows_sample, terms.rows_source, Zc_rows, terms.state_map, KK):
+    for array in (P, Q, r_foot, terms.rows_sample, terms.rows_source, terms.state_map, KK):
         array.flags.writeable = False
     return terms
 
@@ -722,7 +723,7 @@ def _halfplane_rows(polygon: Polygon) -> tuple[_SideRows, _SideRows]:
     """Rows ``(n_x, n_y, b)`` of a CCW convex polygon as floats, for a left and a right foot: ``n_y``
     times the foot's side (+1 left, -1 right) (cached)."""
     rows = [(float(a), float(b), float(c)) for a, b, c in halfplanes(polygon)]
-    return tuple((a, b, c) for a, b, c in rows), tuple((a, -b, c) for a, b, c in rows)
+    return tuple(rows), tuple((a, -b, c) for a, b, c in rows)
 
 
 # ---------------------------------------------------------------------------------------

@@ -590,8 +590,7 @@ class HerdtMpc(LocomotionStage):
             sole_margin=max(p.zmp_margin, p.liftoff_margin) if self._mode == WALK else None,
             weights=self._weights,
             terminal_capture=p.terminal_constraint == "capture",
-            zmp_offset=(0.0, 0.0),  # the momentum offset: in the command only (step)
-        )
+        )  # no zmp_offset: the momentum offset is in the command only (step)
         qp.v_preview = ref_v
         qp.x0 = self._warm_start(qp, grid, k)
         return qp, grid
