@@ -78,31 +78,39 @@ def test_papers_experiment_c_is_walked(kind):
     assert summary["goal_reached"], (summary["goal_error_m"], summary["goal_error_deg"])
 
 
-# what each stack does on paper_a under the default pybullet profile (one stabilizer for all),
-# and the named profile that re-tunes the ones that fall (docs/design/stabilizer.md); a stack
-# not listed is expected to reach the goal
-DEFAULT_PROFILE_FALLS = {"herdt-mpc": "pybullet-mighty-herdt"}
+# the ZMP tracking each stack keeps on paper_a under the default pybullet profile: herdt-mpc at
+# Herdt's weights plans its ZMP on the soles' margins, which the measured CoP overshoots
+# (34 mm RMS measured, docs/design/stabilizer.md); the others track within 25 mm
+ZMP_RMS_BOUND_M = {"herdt-mpc": 0.045}
 
 
 @pytest.mark.parametrize("stack", locomotion_names())
 def test_every_stack_on_paper_a_with_the_default_profile(stack):
-    """Every stack on paper_a with the shared stabilizer: reached, or a known fall its profile rescues."""
+    """Every stack reaches paper_a's goals with the shared stabilizer and its published weights."""
     from workbench.paths import resolve_config
 
     config = load_config(resolve_config("paper_a"), ["plant.kind=pybullet", f"locomotion.kind={stack}"])
     assert config.profile == "pybullet-mighty"
     summary = summarize(simulate(config), config)
-    if stack not in DEFAULT_PROFILE_FALLS:
-        assert summary["outcome"] == "reached", (summary["outcome"], summary["outcome_reason"])
-        assert summary["zmp_tracking_rms_m"] < 0.025
-        return
-    assert summary["outcome"] == "fell"  # a known limitation: the named profile is its re-tuning
-    retuned = load_config(
-        resolve_config("paper_a"),
-        ["plant.kind=pybullet", f"locomotion.kind={stack}", f"profile.name={DEFAULT_PROFILE_FALLS[stack]}"],
-    )
-    summary = summarize(simulate(retuned), retuned)
     assert summary["outcome"] == "reached", (summary["outcome"], summary["outcome_reason"])
+    assert summary["zmp_tracking_rms_m"] < ZMP_RMS_BOUND_M.get(stack, 0.025)
+
+
+def test_herdt_at_its_published_step_timing_falls():
+    """Herdt's 0.7 s single support falls on this robot (the profile's 0.3 s walks: the test above).
+
+    Its pendulum multiplies a capture-point error by 74 over such a single support (the
+    profile's comment); the named re-tuning pybullet-mighty-herdt is tested in test_herdt.py.
+    """
+    from workbench.paths import resolve_config
+
+    overrides = ["plant.kind=pybullet", "locomotion.kind=herdt-mpc"]
+    overrides.append("locomotion.herdt-mpc.single_support_time=0.7")
+    config = load_config(resolve_config("paper_a"), overrides)
+    assert config.locomotion["herdt-mpc"]["single_support_time"] == 0.7
+    summary = summarize(simulate(config), config)
+    assert summary["outcome"] == "fell"
+    assert summary["fall_time_s"] < 4.0
 
 
 def test_goal_change_40_ms_before_touchdown_does_not_stall():

@@ -357,7 +357,7 @@ def test_transfer_moves_the_zmp_reference_between_the_soles():
 
 
 def test_walks_on_pybullet_with_its_re_tuning_profile():
-    """herdt-mpc walks paper_a on pybullet under pybullet-mighty-herdt (at Herdt's weights it falls)."""
+    """herdt-mpc walks paper_a on pybullet under pybullet-mighty-herdt (a centring weight)."""
     pytest.importorskip("pybullet")
     pytest.importorskip("placo")
     from workbench.loop import simulate
