@@ -17,6 +17,8 @@ a saturated proportional law previewed over the horizon. A solve re-plans at lea
 ``replan_period``; between solves the reference is the LIPM under the planned jerk, and the
 command is its ZMP at mid-cycle. The plan starts from the stabilizer's COM state: the
 measured one (restarted at each solve, the original) or a reference followed every cycle.
+The stage plans in the world of the feet it put down (the IK's); while walking, the goal is
+moved there with the support foot, from its measured to its placed pose.
 
 Modules: :mod:`~controllers.mpc.herdt.params` (the parameters, Herdt's defaults),
 :mod:`~controllers.mpc.herdt.problem` (the QP of one solve),

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from controllers.base import LocomotionStage, PlacedFeet
+from controllers.com.frames import moved
 from controllers.geometry import contains, support_polygon
 from controllers.lipm import LipmStepper
 from controllers.mpc.herdt.buffers import _History, _Plan, _Ring, _Stats
@@ -307,6 +308,20 @@ class HerdtMpc(LocomotionStage):
         x, y, _ = obs.p_world_com
         ex, ey = mx + 0.5 * (x - bx), my + 0.5 * (y - by)
         return Pose2(ex - math.cos(yaw) * cx, ey - math.sin(yaw) * cx, yaw)
+
+    def _goal_for_the_plan(self, obs: Observation, goal: Pose2) -> Pose2:
+        """The goal in the world the stage plans in, that of the placed feet (the IK's).
+
+        The stage steps from where it put its feet down; the goal is one of the measured
+        world. Walking, it is moved with the support foot from its measured to its placed
+        pose, so that the velocity law steers the measured body to it: a support foot that
+        slipped or turned on landing would otherwise leave the stance that far from the goal
+        when the planned one reaches it, stepping in place (the stop test is measured).
+        """
+        if self._mode != WALK:
+            return goal
+        support = self._swing.other
+        return moved(goal, obs.foot(support), self.placed[support])
 
     def _advance_trunk_yaw(self, obs: Observation, goal: Pose2) -> None:
         """The trunk yaw follows the turning law while walking, the stance while standing."""
@@ -674,7 +689,7 @@ class HerdtMpc(LocomotionStage):
         # past COM positions of the 'mean' velocity term: the measured ones, or the
         # reference's when solves start from the reference (one consistent COM path)
         self._history.append(obs.p_world_com[:2] if measured else (com.x, com.y))
-        self._advance_trunk_yaw(obs, goal)
+        self._advance_trunk_yaw(obs, self._goal_for_the_plan(obs, goal))
         self.sub_timings_ns["qp"] = 0
         self.sub_timings_ns["qp_build"] = 0
         st = self._stats
@@ -703,7 +718,7 @@ class HerdtMpc(LocomotionStage):
             due = True  # a disturbance: re-plan now rather than at the next period
             st.disturbance_solves += 1
         if due:
-            self._solve(obs, goal, k)
+            self._solve(obs, self._goal_for_the_plan(obs, goal), k)
 
         # reference: the LIPM integrated with the planned jerk, ZMP at mid-cycle
         h = self.dt

@@ -15,7 +15,7 @@ from controllers.mpc.herdt import HerdtMpc, HerdtMpcParams
 from controllers.mpc.prediction import prediction
 from controllers.mpc.qp import make_backend
 from controllers.params import build_params
-from controllers.types import Phase, Pose2
+from controllers.types import Foot, Phase, Pose2
 from robots import get_robot
 from tests.conftest import run_lipm
 from workbench.config import load_config
@@ -376,3 +376,32 @@ def test_walks_on_pybullet_with_its_re_tuning_profile():
     assert not summary["fell"], (summary["fall_time_s"], summary["fall_reason"])
     assert summary["stats"]["touchdowns"] >= 6
     assert summary["stats"]["qp_failures"] == 0
+
+
+def test_the_goal_is_planned_relative_to_the_support_foot_where_it_was_put_down():
+    """A support foot measured slipped: the plan's goal keeps its pose relative to that foot.
+
+    The stage plans in the placed feet's world; had the goal stayed in the measured one, the
+    planned stance would converge on it while the measured one stayed a slip away (pybullet:
+    18.7 mm and 3.6 deg from the goal, stepping in place for 10 s).
+    """
+    import dataclasses
+
+    goal = Pose2(0.3, 0.0, 0.0)
+    stage, obs = walk_until(goal, 1.2)
+    support = stage._swing.other
+    assert stage._goal_for_the_plan(obs, goal) == goal  # lipm: the feet are where they were put
+    placed = stage.placed[support]
+    slipped = Pose2(placed.x + 0.02, placed.y - 0.01, placed.yaw + math.radians(3.6))
+    field = "T_world_left" if support is Foot.LEFT else "T_world_right"
+    moved_obs = dataclasses.replace(obs, **{field: slipped})
+    planned = stage._goal_for_the_plan(moved_obs, goal)
+    assert planned != goal
+    # the goal relative to the measured foot is the planned goal relative to the placed foot
+    lx, ly = slipped.inverse_apply(goal.x, goal.y)
+    px, py = placed.inverse_apply(planned.x, planned.y)
+    assert (px, py) == pytest.approx((lx, ly), abs=1e-12)
+    assert planned.yaw - placed.yaw == pytest.approx(goal.yaw - slipped.yaw, abs=1e-12)
+    standing = HerdtMpc(HerdtMpcParams(solver="quadprog"), get_robot("mighty"), DT)
+    standing.reset(obs)
+    assert standing._goal_for_the_plan(moved_obs, goal) is goal  # standing: nothing is planned
