@@ -113,6 +113,22 @@ def test_herdt_at_its_published_step_timing_falls():
     assert summary["fall_time_s"] < 4.0
 
 
+def test_herdt_walks_forward_to_the_push_suites_goal():
+    """herdt-mpc walks to (0.8 m, 0, 0) under the default profile (re-planned every 20 ms: fell at 2.3 s)."""
+    config = load_config(
+        None,
+        [
+            "plant.kind=pybullet",
+            "locomotion.kind=herdt-mpc",
+            "scenario.duration=10.0",
+            "scenario.goals=[{t=0,x=0.8,y=0,yaw=0}]",
+        ],
+    )
+    summary = summarize(simulate(config), config)
+    assert summary["outcome"] == "reached", (summary["outcome"], summary["outcome_reason"])
+    assert summary["stats"]["qp_failures"] == 0
+
+
 def test_goal_change_40_ms_before_touchdown_does_not_stall():
     """A change 40 ms before a touchdown (the support foot spins) left rail-zmp waiting forever; it steps on.
 
