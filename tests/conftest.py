@@ -2,12 +2,28 @@
 
 from __future__ import annotations
 
+import importlib.metadata
+
 import pytest
 
 from robots import get_robot
 from workbench.config import load_config
 from workbench.loop import simulate
 from workbench.metrics import summarize
+
+
+def _has_example_robot_data() -> bool:
+    try:
+        importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError:
+        return False
+    return True
+
+
+needs_example_robot_data = pytest.mark.skipif(
+    not _has_example_robot_data(), reason='example-robot-data not installed (pip install -e ".[robots]")'
+)
+"""Skip a test of the Unitree G1 without its description package (the extra ``robots``)."""
 
 
 @pytest.fixture(scope="session")

@@ -12,21 +12,9 @@ import robots
 from robots import RobotError, get_robot
 from robots.derived_urdf import FrameLink, derived_urdf_text
 from robots.mighty_model import URDF_PATH
+from tests.conftest import needs_example_robot_data
 
 G1_MASS = 33.3412  # [kg] the URDF's links plus the tiny inertials of the added frames
-
-
-def _has_example_robot_data() -> bool:
-    try:
-        importlib.metadata.distribution("example-robot-data")
-    except importlib.metadata.PackageNotFoundError:
-        return False
-    return True
-
-
-needs_erd = pytest.mark.skipif(
-    not _has_example_robot_data(), reason='example-robot-data not installed (pip install -e ".[robots]")'
-)
 
 
 @pytest.fixture(scope="module")
@@ -92,7 +80,7 @@ def test_unavailable_robot_names_the_install_command(monkeypatch):
 
 
 # --------------------------------------------------------------------------- G1
-@needs_erd
+@needs_example_robot_data
 def test_g1_derived_urdf(g1):
     """The derived URDF: 12 movable leg joints, the PlaCo frames, absolute meshes, inertial everywhere."""
     root = ET.parse(g1.urdf).getroot()
@@ -110,7 +98,7 @@ def test_g1_derived_urdf(g1):
     assert g1.urdf.parent != URDF_PATH.parent  # written to the cache, the package untouched
 
 
-@needs_erd
+@needs_example_robot_data
 def test_g1_in_pinocchio_mass_frames_and_posture(g1):
     """pinocchio: mass 33.34 kg, soles 0.035 m below the ankles, the bent posture near com_height."""
     pin = pytest.importorskip("pinocchio")
@@ -134,7 +122,7 @@ def test_g1_in_pinocchio_mass_frames_and_posture(g1):
     assert hip[2] - data.oMf[model.getFrameId("left_foot")].translation[2] == pytest.approx(0.689, abs=1e-3)
 
 
-@needs_erd
+@needs_example_robot_data
 def test_g1_in_placo_and_pybullet(g1):
     """PlaCo loads it as a humanoid (trunk and feet frames) and PyBullet finds its meshes and its mass."""
     placo = pytest.importorskip("placo")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.metadata
 import math
 
 import numpy as np
@@ -11,22 +10,12 @@ import pytest
 pytest.importorskip("pybullet")
 pytest.importorskip("placo")
 
+from tests.conftest import needs_example_robot_data  # noqa: E402
 from workbench.config import load_config  # noqa: E402
 from workbench.loop import simulate  # noqa: E402
 from workbench.metrics import COL, summarize  # noqa: E402
 
-
-def _has_example_robot_data() -> bool:
-    try:
-        importlib.metadata.distribution("example-robot-data")
-    except importlib.metadata.PackageNotFoundError:
-        return False
-    return True
-
-
-pytestmark = pytest.mark.skipif(
-    not _has_example_robot_data(), reason='example-robot-data not installed (pip install -e ".[robots]")'
-)
+pytestmark = needs_example_robot_data
 
 G1 = ["robot.kind=g1", "plant.kind=pybullet"]
 STANDING = ["scenario.duration=1.0", "scenario.goals=[{t=0,x=0,y=0,yaw=0}]"]

@@ -689,7 +689,9 @@ class HerdtMpc(LocomotionStage):
         # past COM positions of the 'mean' velocity term: the measured ones, or the
         # reference's when solves start from the reference (one consistent COM path)
         self._history.append(obs.p_world_com[:2] if measured else (com.x, com.y))
-        self._advance_trunk_yaw(obs, self._goal_for_the_plan(obs, goal))
+        mode = self._mode
+        planned_goal = self._goal_for_the_plan(obs, goal)
+        self._advance_trunk_yaw(obs, planned_goal)
         self.sub_timings_ns["qp"] = 0
         self.sub_timings_ns["qp_build"] = 0
         st = self._stats
@@ -718,7 +720,9 @@ class HerdtMpc(LocomotionStage):
             due = True  # a disturbance: re-plan now rather than at the next period
             st.disturbance_solves += 1
         if due:
-            self._solve(obs, self._goal_for_the_plan(obs, goal), k)
+            if self._mode != mode:  # started or stopped walking this cycle
+                planned_goal = self._goal_for_the_plan(obs, goal)
+            self._solve(obs, planned_goal, k)
 
         # reference: the LIPM integrated with the planned jerk, ZMP at mid-cycle
         h = self.dt
