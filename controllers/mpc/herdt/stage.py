@@ -72,10 +72,16 @@ class HerdtMpc(LocomotionStage):
             "replan_period",
         ):  # fmt: skip
             value = getattr(p, name)
-            count = int(round(value / dt))
+            ratio = value / dt
+            count = int(round(ratio))
             if count < 1:
                 raise ParameterError(
                     f"locomotion.{name} = {value} s: must be at least one control cycle (plant.dt = {dt} s)"
+                )
+            if abs(ratio - count) > 1e-6:
+                raise ParameterError(
+                    f"locomotion.{name} = {value} s: must be a whole multiple of the control cycle "
+                    f"plant.dt = {dt} s (the timeline runs in cycles)"
                 )
             cycles[name] = count
         self.k_T = cycles["sampling_period"]

@@ -14,7 +14,7 @@ from controllers.geometry import contains, in_sole, support_polygon
 from controllers.mpc.herdt import HerdtMpc, HerdtMpcParams
 from controllers.mpc.prediction import prediction
 from controllers.mpc.qp import make_backend
-from controllers.params import build_params
+from controllers.params import ParameterError, build_params
 from controllers.types import Foot, Phase, Pose2
 from robots import get_robot
 from tests.conftest import run_lipm
@@ -196,6 +196,25 @@ def test_bad_settings_are_config_errors(override, words):
     message = str(info.value)
     for word in words:
         assert word in message, message
+
+
+@pytest.mark.parametrize(
+    ("name", "value"),
+    [
+        ("sampling_period", 0.1005),
+        ("single_support_time", 0.7005),
+        ("double_support_time", 0.1005),
+        ("start_double_support_time", 0.3005),
+        ("replan_period", 0.0015),
+    ],
+)
+def test_a_timing_that_is_not_a_whole_number_of_cycles_is_refused(name, value):
+    """The timeline runs in control cycles: half a cycle more is an error naming the key and the cycle."""
+    with pytest.raises(ParameterError) as info:
+        HerdtMpc(HerdtMpcParams(**{name: value}), get_robot("mighty"), DT)
+    message = str(info.value)
+    assert name in message and f"{value}" in message and "whole multiple" in message, message
+    assert f"{DT}" in message, message
 
 
 def test_footstep_yaws_respect_hip_yaw_limits():
