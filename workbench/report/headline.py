@@ -5,6 +5,8 @@ each with its ``results.csv`` or ``results.csv.gz``), stacks and plants in regis
 
 - the paper's experiments reached (``paper``);
 - success on ``goal-change`` (the suite's criterion: the last goal reached);
+- the ``spread`` goals reached, and how many of its runs fell (goals in every direction and
+  heading, given standing or during a step);
 - the largest push survived by direction (``push``: the largest impulse survived at every
   phase, with every smaller one; forward, left, backward, right);
 - the reaction delay after a goal change (``responsiveness``: median delay of the footstep
@@ -49,6 +51,16 @@ def _fmt_rate(rows: list) -> str:
     return f"{100 * t.success_rate:.1f}% ({t.successes}/{t.runs})"
 
 
+def _fmt_falls(rows: list) -> str:
+    t = tally(rows)[0]
+    return f"{t.successes}/{t.runs}, {t.fell} fell"
+
+
+def _rows_of(suite: SuiteData | None, stack: str, plant: str) -> list:
+    """The rows of ``suite`` (None: no such suite published) for ``stack`` on ``plant``."""
+    return [] if suite is None else [r for r in suite.rows if (r["stack"], r["plant"]) == (stack, plant)]
+
+
 def headline_rows(root: Path) -> list[tuple[str, ...]]:
     """The rows of the headline table from the results folders under ``root``."""
     suites = _suites(root)
@@ -60,6 +72,7 @@ def headline_rows(root: Path) -> list[tuple[str, ...]]:
     pairs.sort(key=lambda p: (stacks.index(p[0]), plants.index(p[1])))
     paper = suites.get("paper")
     goal = suites.get("goal-change")
+    spread = suites.get("spread")
     push = suites.get("push")
     envelope = push_envelope(push, "push.magnitude", "push.direction", "push.t") if push is not None else {}
     resp = suites.get("responsiveness")
@@ -71,6 +84,10 @@ def headline_rows(root: Path) -> list[tuple[str, ...]]:
         cells.append(f"{sum(bool(r.get('success')) for r in runs)}/{len(runs)}" if runs else "-")
         group = [] if goal is None else [r for r in goal.rows if (r["stack"], r["plant"]) == (stack, plant)]
         cells.append(_fmt_rate(group) if group else "-")
+        group = (
+            [] if spread is None else [r for r in spread.rows if (r["stack"], r["plant"]) == (stack, plant)]
+        )
+        cells.append(_fmt_falls(group) if group else "-")
         env = envelope.get((stack, plant))
         cells.append(" / ".join(f"{env[d]:.1f}" if d in env else "-" for d, _ in DIRECTIONS) if env else "-")
         delays = [] if resp is None else [
@@ -96,11 +113,11 @@ def headline_rows(root: Path) -> list[tuple[str, ...]]:
 def headline_markdown(root: Path) -> str:
     """The headline table in Markdown (what sits between the README's markers)."""
     header = (
-        "| stack | plant | paper A, B, C | goal-change success "
+        "| stack | plant | paper A, B, C | goal-change success | spread reached "
         "| largest push survived [N s] forward / left / back / right "
         "| reaction delay (median) | compute per cycle / rail-zmp |"
     )
-    lines = [header, "|---|---|---|---|---|---|---|"]
+    lines = [header, "|---|---|---|---|---|---|---|---|"]
     lines += ["| " + " | ".join(row) + " |" for row in headline_rows(root)]
     return "\n".join(lines)
 

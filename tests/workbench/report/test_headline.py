@@ -6,7 +6,14 @@ from pathlib import Path
 
 import pytest
 
-from workbench.report.headline import END, START, headline_markdown, readme_block, update_readme
+from workbench.report.headline import (
+    END,
+    START,
+    headline_markdown,
+    headline_rows,
+    readme_block,
+    update_readme,
+)
 
 ROOT = Path(__file__).resolve().parents[3]
 
@@ -29,3 +36,28 @@ def test_update_rewrites_only_the_block(tmp_path):
     assert text.startswith("# title\n\n") and text.endswith(f"{END}\n\nafter\n")
     assert "old table" not in text and "| stack | plant |" in text
     assert not update_readme(readme, tmp_path / "results")  # unchanged the second time
+
+
+def test_the_spread_column_counts_the_goals_reached_and_the_falls(tmp_path):
+    """A ``spread`` suite gives per stack and plant the goals reached out of the runs, and the falls."""
+    import csv
+
+    from workbench.suites.results import COLUMNS, RESULTS_NAME
+
+    folder = tmp_path / "results" / "spread"
+    folder.mkdir(parents=True)
+    outcomes = {"rail-zmp": ["reached", "reached", "reached"], "preview": ["reached", "fell", "walked"]}
+    with open(folder / RESULTS_NAME, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=COLUMNS)
+        writer.writeheader()
+        for stack, runs in outcomes.items():
+            for i, outcome in enumerate(runs):
+                writer.writerow({
+                    "run_id": f"{stack}-{i}", "suite": "spread", "stack": stack, "plant": "pybullet",
+                    "robot": "mighty", "scenario": "spread", "seed": 0, "params": f'{{"goal": {i}}}',
+                    "outcome": outcome, "success": int(outcome == "reached"), "fell": int(outcome == "fell"),
+                })  # fmt: skip
+    rows = {row[0]: row for row in headline_rows(tmp_path / "results")}
+    assert rows["rail-zmp"][4] == "3/3, 0 fell"
+    assert rows["preview"][4] == "1/3, 1 fell"
+    assert rows["rail-zmp"][3] == "-"  # no goal-change suite published

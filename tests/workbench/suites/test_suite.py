@@ -99,8 +99,16 @@ PUBLISHED = sorted((suite_files()[0].parent / "published").glob("*.toml"))
 
 
 def test_the_published_suites_are_the_bundled_ones_on_coarser_grids():
-    """Each published suite (results/) keeps its bundled suite's name, base and report, every stack."""
-    assert {p.stem for p in PUBLISHED} == {"goal-change", "push", "responsiveness", "timing", "paper"}
+    """Each published suite (results/) keeps its bundled suite's name, base, report and stacks, on
+    the same grid or a coarser one."""
+    assert {p.stem for p in PUBLISHED} == {
+        "goal-change",
+        "push",
+        "responsiveness",
+        "timing",
+        "paper",
+        "spread",
+    }
     bundled = {p.stem: p for p in suite_files()}
     for path in PUBLISHED:
         suite, original = load_suite(path), load_suite(bundled[path.stem])
@@ -109,5 +117,8 @@ def test_the_published_suites_are_the_bundled_ones_on_coarser_grids():
         assert suite.base == original.base
         assert {k: v for k, v in suite.report.items() if k != "animations"} == original.report
         assert set(suite.plants) <= {"lipm", "pybullet", "mujoco"}
-        published, full = (len(expand(s, ["plant.kind=lipm"]).runs) for s in (suite, original))
+        # the grid per stack: the same or coarser (a published suite may run more stacks)
+        published, full = (
+            len(expand(s, ["plant.kind=lipm"]).runs) / len(s.stacks) for s in (suite, original)
+        )
         assert 0 < published <= full
