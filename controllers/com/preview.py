@@ -34,7 +34,9 @@ A step lasts ``step_time`` from its start to touchdown: an initial double suppor
 ``double_support_time`` during which the reference moves linearly from where it was held
 (the centre of the stance when starting from standing, else the previous support sole) to
 the centre of the support sole, then single support with the reference on it until
-touchdown. Past the current touchdown, the footstep stage is asked what it would do from
+touchdown. A step from standing has the longer ``start_double_support_time`` and the same
+single support, ``step_time - double_support_time``: it lands that much later.
+Past the current touchdown, the footstep stage is asked what it would do from
 the stance after that touchdown (the swing foot on its target; ``FootstepStage.predict``,
 side-effect free), and again from the stance after that predicted step, until the horizon
 is covered: each predicted step adds its own ramp to its support sole and its hold; a
@@ -50,7 +52,8 @@ swing foot follows the target every cycle.
 
 **Steps** (the conventions of :mod:`controllers.com.zmp_stepping`): a step starts when
 the footstep plan asks for one; its swing foot is latched from the start of the step (the
-reference commits to it), its touchdown time set ``step_time`` ahead. Lift-off comes at the
+reference commits to it), its touchdown time set ``step_time`` ahead (later from standing,
+above). Lift-off comes at the
 end of the initial double support, postponed (and the touchdown with it, counted) until
 the commanded ZMP lies ``liftoff_margin`` inside the support sole. The swing foot follows
 the minimum-acceleration law (16) in x, y and yaw
@@ -255,7 +258,10 @@ class PreviewParams(SteppingParams):
         0.1, "s", "initial double support of a step: the reference moves to the support sole", gt=0.0
     )
     start_double_support_time: float = param(
-        0.5, "s", "initial double support of a step that starts from standing (no anticipation)", gt=0.0
+        0.5,
+        "s",
+        "initial double support of a step from standing (its single support is the nominal one)",
+        gt=0.0,
     )
     freeze_time: float = param(
         0.1, "s", "the swing foot's target is frozen this long before touchdown (0: never)", ge=0.0
@@ -506,7 +512,8 @@ class PreviewControl(SteppingComStage):
         self._ds = p.start_double_support_time if from_rest else p.double_support_time
         self._postponed = False
         self._t_hold = t
-        self.stepping.begin(foot, t, t + p.step_time, t + self._ds)
+        # the single support keeps its nominal length: a longer start double support lands later
+        self.stepping.begin(foot, t, t + p.step_time + (self._ds - p.double_support_time), t + self._ds)
         self._replan_due = True
 
     def _reference_static(self, t: float) -> bool:
@@ -599,7 +606,7 @@ class PreviewControl(SteppingComStage):
         if not self._postponed:
             self._postponed = True
             self.liftoffs_postponed += 1
-        self.stepping.t_touchdown = t + self.dt + self.params.step_time - self._ds
+        self.stepping.t_touchdown = t + self.dt + self.params.step_time - self.params.double_support_time
 
     def on_touchdown(self, t: float, foot: Foot) -> None:
         self._hold = self.sole_centre(self.stepping.placed[foot.other])

@@ -103,7 +103,8 @@ def test_stack_composes_virtual_rail_and_preview(mighty):
 
 
 def test_reference_ramps_to_support_then_previews_the_landing(mighty):
-    """First step: ramp to the support sole over the start double support, hold, then on to the target."""
+    """First step: ramp to the support sole over the start double support, hold through a single
+    support of the nominal length, then on to the target."""
     dt = 0.001
     loco = build_locomotion("preview", {}, mighty, dt)
     plant = LipmPlant(LipmParams(), mighty, dt)
@@ -115,15 +116,16 @@ def test_reference_ramps_to_support_then_previews_the_landing(mighty):
     com: PreviewControl = loco.com
     p = com.params
     swing = command.swing
-    assert swing is not None and command.time_to_touchdown == pytest.approx(p.step_time)
+    t_touchdown = p.start_double_support_time + (p.step_time - p.double_support_time)
+    assert swing is not None and command.time_to_touchdown == pytest.approx(t_touchdown)
     support = com.sole_centre(obs.foot(swing.other))
     target = com.sole_centre(command.T_world_target)
     centre = com._stance_centre(obs.T_world_left, obs.T_world_right)
     assert com.reference_at(0.0) == pytest.approx(centre)
     assert com.reference_at(p.start_double_support_time) == pytest.approx(support)
-    assert com.reference_at(p.step_time - 0.01) == pytest.approx(support)
+    assert com.reference_at(t_touchdown - 0.01) == pytest.approx(support)
     # past touchdown the foot that landed supports the next (predicted) step
-    assert com.reference_at(p.step_time + p.double_support_time) == pytest.approx(target, abs=1e-9)
+    assert com.reference_at(t_touchdown + p.double_support_time) == pytest.approx(target, abs=1e-9)
     assert com.predictions > 0
 
 
