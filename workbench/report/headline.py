@@ -80,29 +80,20 @@ def headline_rows(root: Path) -> list[tuple[str, ...]]:
     rows = []
     for stack, plant in pairs:
         cells = [stack, plant]
-        runs = [] if paper is None else [r for r in paper.rows if (r["stack"], r["plant"]) == (stack, plant)]
+        runs = _rows_of(paper, stack, plant)
         cells.append(f"{sum(bool(r.get('success')) for r in runs)}/{len(runs)}" if runs else "-")
-        group = [] if goal is None else [r for r in goal.rows if (r["stack"], r["plant"]) == (stack, plant)]
+        group = _rows_of(goal, stack, plant)
         cells.append(_fmt_rate(group) if group else "-")
-        group = (
-            [] if spread is None else [r for r in spread.rows if (r["stack"], r["plant"]) == (stack, plant)]
-        )
+        group = _rows_of(spread, stack, plant)
         cells.append(_fmt_falls(group) if group else "-")
         env = envelope.get((stack, plant))
         cells.append(" / ".join(f"{env[d]:.1f}" if d in env else "-" for d, _ in DIRECTIONS) if env else "-")
-        delays = [] if resp is None else [
-            r["target_delay_s"] for r in resp.rows
-            if (r["stack"], r["plant"]) == (stack, plant) and r.get("target_delay_s") is not None
-        ]  # fmt: skip
+        delays = [d for r in _rows_of(resp, stack, plant) if (d := r.get("target_delay_s")) is not None]
         cells.append(f"{1e3 * statistics.median(delays):.0f} ms" if delays else "-")
         ratio = "-"
         if timing is not None:
-            mine = _stage_stats(
-                [r for r in timing.rows if (r["stack"], r["plant"]) == (stack, plant)], "locomotion"
-            )
-            base = _stage_stats(
-                [r for r in timing.rows if (r["stack"], r["plant"]) == (BASELINE_STACK, plant)], "locomotion"
-            )
+            mine = _stage_stats(_rows_of(timing, stack, plant), "locomotion")
+            base = _stage_stats(_rows_of(timing, BASELINE_STACK, plant), "locomotion")
             if mine and base and base[0] > 0:
                 ratio = f"{mine[0] / base[0]:.2f}"
         cells.append(ratio)
