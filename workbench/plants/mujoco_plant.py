@@ -72,6 +72,18 @@ class MujocoParams:
         True, "-", "servo towards the targets' finite-difference velocity, else towards rest"
     )
     lateral_friction: float = param(1.0, "-", "friction coefficient of the floor and soles", gt=0.0)
+    contact_time_constant: float = param(
+        0.02, "s", "time constant of the contacts' spring-damper (MuJoCo's solref[0]; its default)", gt=0.0
+    )
+    contact_damping_ratio: float = param(
+        1.0, "-", "damping ratio of the contacts' spring-damper (MuJoCo's solref[1])", gt=0.0
+    )
+    torsional_friction: float = param(
+        0.0,
+        "m",
+        "torsional friction of a contact about its normal (0: none, MuJoCo's condim 3; > 0: condim 4)",
+        ge=0.0,
+    )
     solver_iterations: int = param(100, "-", "MuJoCo constraint solver iterations per step", gt=0)
     armature: float = param(
         0.005, "kg m^2", "rotor inertia added to every actuated joint (a geared servo's)", ge=0.0
@@ -110,13 +122,17 @@ def mjcf_from_urdf(robot: RobotDescription, params: MujocoParams, fixed_base: bo
     if not fixed_base:
         free = ET.Element("freejoint", {"name": "root"})
         trunk.insert(0, free)
-    friction = f"{params.lateral_friction:g} 0.005 0.0001"
+    torsion = params.torsional_friction
+    friction = f"{params.lateral_friction:g} {torsion if torsion > 0.0 else 0.005:g} 0.0001"
+    contact = {
+        "friction": friction,
+        "condim": "4" if torsion > 0.0 else "3",
+        "solref": f"{params.contact_time_constant:g} {params.contact_damping_ratio:g}",
+    }
     for geom in root.iter("geom"):
-        geom.set("friction", friction)
-        geom.set("condim", "3")
-    floor = ET.Element(
-        "geom", {"name": "floor", "type": "plane", "size": "5 5 0.1", "friction": friction, "condim": "3"}
-    )
+        for key, value in contact.items():
+            geom.set(key, value)
+    floor = ET.Element("geom", {"name": "floor", "type": "plane", "size": "5 5 0.1", **contact})
     world.insert(0, floor)
     for joint in root.iter("joint"):
         if joint.get("name") in robot.joint_names and params.armature > 0.0:

@@ -37,6 +37,20 @@ def test_the_model_is_generated_from_the_urdf():
     assert sum(model.body_mass) == pytest.approx(robot.mass, rel=0.02)
 
 
+def test_the_contact_parameters_reach_every_geom_of_the_model():
+    """The contact time constant and damping ratio set every geom's solref; a torsional friction
+    makes every contact condim 4, none keeps MuJoCo's condim 3."""
+    robot = get_robot("mighty")
+    default = mujoco.MjModel.from_xml_string(mjcf_from_urdf(robot, MujocoParams()))
+    assert set(default.geom_condim.tolist()) == {3}
+    assert default.geom_solref.tolist() == [[0.02, 1.0]] * default.ngeom  # MuJoCo's own default
+    params = MujocoParams(contact_time_constant=0.005, contact_damping_ratio=0.8, torsional_friction=0.004)
+    model = mujoco.MjModel.from_xml_string(mjcf_from_urdf(robot, params))
+    assert set(model.geom_condim.tolist()) == {4}
+    assert model.geom_solref.ravel() == pytest.approx([0.005, 0.8] * model.ngeom)
+    assert model.geom_friction[:, 1] == pytest.approx([0.004] * model.ngeom)
+
+
 def test_standing_the_cop_is_under_the_com_and_the_force_is_the_weight():
     """Holding the standing posture 1 s: the measured CoP sits under the COM, the feet carry the weight."""
     config = load_config(None, STAND)
