@@ -35,7 +35,12 @@ A step lasts ``step_time`` from its start to touchdown: an initial double suppor
 (the centre of the stance when starting from standing, else the previous support sole) to
 the centre of the support sole, then single support with the reference on it until
 touchdown. A step from standing has the longer ``start_double_support_time`` and the same
-single support, ``step_time - double_support_time``: it lands that much later.
+single support, ``step_time - double_support_time``: it lands that much later. So has a
+*re-step*, a step by the foot that has just landed (the footstep stage may name it when the
+goal changes at a touchdown): the COM is then heading onto that foot, and its reference
+starts there and ramps back to the other foot. Held on the other foot from the touchdown,
+the law turned the COM around with its ZMP at the hull's corner and threw it past the
+stance (``docs/design/stabilizer.md``).
 Past the current touchdown, the footstep stage is asked what it would do from
 the stance after that touchdown (the swing foot on its target; ``FootstepStage.predict``,
 side-effect free), and again from the stance after that predicted step, until the horizon
@@ -583,10 +588,14 @@ class PreviewControl(SteppingComStage):
             # step that just landed, or on the way to / at the centre of the stance)
             from_rest = landed is None  # not right after a touchdown
             static = self._reference_static(t)
+            restep = plan.swing is landed
             if from_rest:
                 self._hold = self.reference_at(t)
                 self._t_hold = t
-            self._start_step(plan.swing, t, from_rest)
+            elif restep:
+                self._hold = self.sole_centre(s.placed[landed])
+                self._t_hold = t
+            self._start_step(plan.swing, t, from_rest or restep)
             self._announced = from_rest and static
         elif plan.swing is not s.foot:  # the plan switched feet before lift-off
             static = self._reference_static(t)

@@ -162,6 +162,33 @@ def test_walk_from_rest_is_previewed_and_does_not_saturate(mighty):
     assert summary["stats"]["zmp_saturated_cycles"] == 0
 
 
+def test_a_restep_turns_the_reference_around_over_the_start_double_support(mighty):
+    """A step by the foot that has just landed (a re-step) starts its ZMP reference on that foot,
+    where the COM was heading, and returns it to the other foot over start_double_support_time;
+    the single support keeps its nominal length."""
+    loco, plant, obs = _start_walk(mighty)
+    goal = Pose2(0.3, 0.0, 0.0)
+    for _ in range(5000):
+        command = loco.step(obs, goal)
+        obs = plant.step(command, None)
+        if command.touchdown:
+            break
+    assert command.touchdown
+    landed = command.swing
+    com: PreviewControl = loco.com
+    p = com.params
+    t = obs.t
+    target = obs.foot(landed).compose(0.05, 0.0)
+    command = com.step(obs, FootstepPlan(landed, target), ComState.measured_from(obs))
+    assert command.swing is landed
+    assert command.time_to_touchdown == pytest.approx(
+        p.start_double_support_time + p.step_time - p.double_support_time
+    )
+    assert com.reference_at(t) == pytest.approx(com.sole_centre(obs.foot(landed)), abs=1e-9)
+    support = com.sole_centre(obs.foot(landed.other))
+    assert com.reference_at(t + p.start_double_support_time) == pytest.approx(support, abs=1e-9)
+
+
 def test_walk_started_while_the_reference_moves_is_not_held(mighty):
     """A goal change just after a stop (the reference still on its way to the stance centre)
     ramps from the start of the double support, without the hold of a walk from rest, and is
