@@ -42,7 +42,7 @@ import numpy as np
 
 from controllers.arrays import contiguous_index
 from controllers.ik.placo_ik import PlacoIkParams, WholeBodyKinematics
-from controllers.params import param
+from controllers.params import ParameterError, param
 from controllers.types import Command, Observation, Pose2
 from robots import GRAVITY, RobotDescription
 from workbench.errors import RunError
@@ -162,6 +162,11 @@ class MujocoPlant(Plant):
         super().__init__(params, robot, dt)
         if robot.urdf is None or not robot.joint_names:
             raise RunError(f"robot {robot.name!r} has no full model; the mujoco plant needs a URDF")
+        if params.contact_time_constant < 2.0 * params.dt:
+            raise ParameterError(
+                f"contact_time_constant = {params.contact_time_constant} s is below twice the step "
+                f"(2 x dt = {2.0 * params.dt:g} s), which MuJoCo would silently raise it to"
+            )
         self.model = mujoco.MjModel.from_xml_string(mjcf_from_urdf(robot, params))
         self.data = mujoco.MjData(self.model)
         model = self.model

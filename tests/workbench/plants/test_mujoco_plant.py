@@ -14,6 +14,7 @@ pytest.importorskip("placo")
 
 from robots import get_robot  # noqa: E402
 from workbench.config import load_config  # noqa: E402
+from workbench.errors import ConfigError  # noqa: E402
 from workbench.loop import build_stages, initial_stance, simulate  # noqa: E402
 from workbench.metrics import summarize  # noqa: E402
 from workbench.plants.mujoco_plant import MujocoParams, mjcf_from_urdf  # noqa: E402
@@ -49,6 +50,14 @@ def test_the_contact_parameters_reach_every_geom_of_the_model():
     assert set(model.geom_condim.tolist()) == {4}
     assert model.geom_solref.ravel() == pytest.approx([0.005, 0.8] * model.ngeom)
     assert model.geom_friction[:, 1] == pytest.approx([0.004] * model.ngeom)
+
+
+def test_a_contact_time_constant_below_twice_the_step_is_refused():
+    """MuJoCo would raise a time constant below 2 dt to 2 dt without a word: the plant refuses it,
+    naming the value and the bound."""
+    named = r"contact_time_constant = 0.0015 s is below twice the step \(2 x dt = 0.002 s\)"
+    with pytest.raises(ConfigError, match=named):
+        build_stages(load_config(None, [*STAND, "plant.contact_time_constant=0.0015"]))
 
 
 def test_standing_the_cop_is_under_the_com_and_the_force_is_the_weight():
