@@ -56,8 +56,11 @@ def test_a_profile_table_reaches_only_its_stage():
     """The profile's [locomotion.preview] does not reach rail-zmp, whose stages do not include preview."""
     config = load_config(None, [*SCENARIO, "plant.kind=pybullet", "locomotion.kind=rail-zmp"])
     assert "preview" not in config.locomotion and "zmp-stepping" in config.locomotion
-    preview = load_config(None, [*SCENARIO, "plant.kind=pybullet", "locomotion.kind=preview"])
-    assert preview.locomotion["preview"]["liftoff_margin"] == pytest.approx(0.015)
+    preview = load_config(
+        None,
+        [*SCENARIO, "plant.kind=pybullet", "locomotion.kind=preview", "profile.name=pybullet-mighty-preview"],
+    )
+    assert preview.locomotion["preview"]["weight_jerk"] == pytest.approx(5e-6)
 
 
 def test_a_key_two_stages_declare_is_an_error_naming_both():
