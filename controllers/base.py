@@ -53,7 +53,7 @@ class PlacedFeet:
     On a position-servoed robot a stage commands the feet on the ground where it put them
     (the IK's own poses), not at their measured poses: fed back through the IK every
     cycle, the measured pose of a loaded foot closes a loop through the servos, and the
-    feet creep (on ``pybullet`` a preview-control stance slid 12 mm in 0.2 s that way).
+    feet creep (``docs/design/ik.md``).
     A swing starts from the placed pose of its foot, and its landing pose becomes the
     foot's placed pose. On a plant that puts the feet exactly where commanded (``lipm``)
     the placed and the measured poses are the same.

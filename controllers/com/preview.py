@@ -38,9 +38,7 @@ touchdown. A step from standing has the longer ``start_double_support_time`` and
 single support, ``step_time - double_support_time``: it lands that much later. So has a
 *re-step*, a step by the foot that has just landed (the footstep stage may name it when the
 goal changes at a touchdown): the COM is then heading onto that foot, and its reference
-starts there and ramps back to the other foot. Held on the other foot from the touchdown,
-the law turned the COM around with its ZMP at the hull's corner and threw it past the
-stance (``docs/design/stabilizer.md``).
+starts there and ramps back to the other foot (``docs/design/stabilizer.md``).
 Past the current touchdown, the footstep stage is asked what it would do from
 the stance after that touchdown (the swing foot on its target; ``FootstepStage.predict``,
 side-effect free), and again from the stance after that predicted step, until the horizon
@@ -65,10 +63,9 @@ the minimum-acceleration law (16) in x, y and yaw
 (:class:`~controllers.swing.SwingFoot`) and ``h sin^2(pi u)``
 vertically; its target follows the footstep plan until ``freeze_time`` before touchdown
 and is then held (counted), since a target moved in the last cycles is reached only with
-huge accelerations (on ``pybullet`` a 10 deg re-target 12 ms before touchdown threw the
-robot off the floor). ``Command.touchdown`` is set in the cycle at whose end it lands. With
-no step due (the plan says standing) the reference ramps to the centre of the stance and
-stays there.
+huge accelerations (``docs/design/preview.md``). ``Command.touchdown`` is set in the
+cycle at whose end it lands. With no step due (the plan says standing) the reference ramps
+to the centre of the stance and stays there.
 
 **Lifecycle** (:class:`~controllers.stepping.SteppingComStage`). The feet on the ground are
 commanded where they were put down, the swing starts from there, and the ZMP reference is

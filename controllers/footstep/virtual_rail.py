@@ -45,9 +45,8 @@ the point of the box nearest to the unconstrained target (projected back into th
 As ``T`` shrinks the box shrinks around the point the capture point is heading to, so a late
 goal change moves the target only as far as the ZMP can still carry the COM. The capture
 point is the COM stage's own (its planning state, :attr:`SteppingView.capture_point`) when it
-keeps one, else the measured one: on ``pybullet`` the measured capture point's noise made
-the box correct the target almost every cycle and the robot fell on paper_a at 7.3 s; with
-the reference it walks paper_a and paper_b.
+keeps one, else the measured one, whose noise would make the box correct the target almost
+every cycle (``docs/design/time-aware-region.md``).
 
 The swing foot bounds the set too: it moves along the cubic of (16) from its commanded state
 ``(x, v)`` (the COM stage's :class:`~controllers.types.SteppingView`), whose
@@ -58,17 +57,13 @@ yaw) keeps ``e`` in an interval of width ``A T^2 / 3``
 (:func:`~controllers.swing.reach_interval`) that shrinks onto the current landing point as
 ``T`` goes to 0. A rail point must lie in both sets; the fallback is clamped into the swing
 reach (the physical limit) and then into the region. Without that bound a goal change late
-in a step throws the swing foot across 11 cm in 0.2 s (16 m/s^2; 160 m/s^2 40 ms before
-touchdown, on lipm): on ``pybullet`` the foot then lands off its target, its support
-foot spins on the floor and the robot falls (``paper_c``, 3.28 s); with ``A = 10 m/s^2`` it
-walks paper_c. The constraint applies once the swing foot has lifted off: before, the ZMP
-may still be anywhere in the double-support polygon, which the single-sole box ignores
-(applied then, it made a foot near its goal step on the spot forever). The stack
-``rail-zmp-adaptive`` also freezes the target 20 ms before touchdown (``freeze_time``): the
-swing reach is then +-0.7 mm and the collapsing capture-point box only chased the reference
-capture point's last millimetres of tracking error (pybullet, paper_a: 182 corrected
-cycles and a ZMP RMS of 19.5 mm; frozen, none and 9.6 mm, as ``rail-zmp``; frozen 30 ms
-before touchdown, one goal change of the goal-change sweep made it fall).
+in a step asks the swing foot for accelerations no leg has, and its reaction spins the
+support foot on the floor. The constraint applies once the swing foot has lifted off:
+before, the ZMP may still be anywhere in the double-support polygon, which the single-sole
+box ignores. The stack ``rail-zmp-adaptive`` also freezes the target 20 ms before touchdown
+(``freeze_time``), where the swing reach is +-0.7 mm and the collapsing box would only chase
+the last millimetres of the capture point's tracking error. The measurements behind these
+choices are in ``docs/design/time-aware-region.md``.
 """
 
 from __future__ import annotations

@@ -55,8 +55,7 @@ the locomotion stage's feedback and the measured feet poses the command carries.
 previous solution is a warm start, so one iteration per cycle tracks targets that move a
 few millimetres per cycle (the paper_a reference within 3 um on mighty,
 ``benchmarks/ik_compare.py``). Where the targets run fast into poorly conditioned postures
-one iteration lags: on PyBullet, paper_a on mighty fell at 9.1 s with one iteration (the
-knees straightening within 0.1 s) and walked with two, hence ``iterations = 2`` by default.
+one iteration lags (``docs/design/ik.md``), hence ``iterations = 2`` by default.
 
 **Cost.** Per iteration one ``computeJointJacobians`` (forward kinematics and all joint
 Jacobians), one ``updateFramePlacements``, three ``getFrameJacobian`` and one

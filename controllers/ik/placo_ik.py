@@ -20,9 +20,9 @@ COM reference the locomotion stage integrates; the measured state enters the loo
 the stabilizer (:mod:`controllers.stabilizer`). The feet on the
 ground are commanded where they were put down (``zmp-stepping`` holds them), not at their
 measured poses: fed back every cycle, a loaded foot's measured pose closes a loop through
-the servos that vibrated in double support on ``pybullet`` (desired-vs-measured ZMP RMS over
-``paper_a`` 25.5 mm with measured feet, 19.4 mm held). One QP iteration per cycle suffices because the
-targets move by at most a few millimetres per cycle from a converged solution.
+the servos that vibrated in double support on ``pybullet`` (``docs/design/ik.md``). One QP
+iteration per cycle suffices because the targets move by at most a few millimetres per cycle
+from a converged solution.
 
 The posture starts knee-bent (``robot.q_initial``): from the straight-leg pose the COM
 cannot be lowered (the Jacobian is singular) and the solver stalls.
