@@ -11,15 +11,19 @@
   ``do/dt = -k (z_desired - z_measured) - c o``. Moving the COM target back accelerates the
   COM back, which moves the CoP forward.
 - ``dcm``: DCM tracking (Englsberger et al. 2015; Kajita et al. 2010). The plan starts from the
-  reference; the commanded ZMP is the locomotion stage's plus a gain times the measured DCM
-  minus the reference's, ``z_c = z + K (xi_m - xi_r)``, saturated into the support polygon.
-  A position-servoed robot realises it through its COM target: a COM state integrated with
-  ``z_c`` (the LIPM), whose deviation from the reference is bounded.
+  reference pulled towards the measured state as in ``blend``; the commanded ZMP is the
+  locomotion stage's plus a gain times the measured DCM minus the reference's,
+  ``z_c = z + K (xi_m - xi_r)``, saturated into the support polygon (the command's ZMP: what
+  the trace compares with the CoP and the foot damping presses towards). A position-servoed
+  robot realises the correction through its COM target, the reference moved by
+  ``-G (xi_m - xi_r)`` (``target_gain``, bounded): a target moved back when the measured DCM
+  runs ahead is an ankle torque of the servos that moves the CoP forward. The offset is not
+  cut where ``z_c`` saturates: cut there, the correction only ever acted inwards in a single
+  support whose ZMP sits on the sole's edge, and every run fell (``docs/design/stabilizer.md``).
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from controllers.geometry import clip_to_sole, project, shrunk_sole, support_polygon
@@ -137,13 +141,19 @@ class DcmParams(StabilizerParams):
     zmp_margin: float = param(
         0.005, "m", "the commanded ZMP is saturated this far inside the soles of the support polygon", ge=0.0
     )
+    target_gain: float = param(
+        0.1,
+        "m/m",
+        "G: the COM target is the reference moved by -G (xi_measured - xi_reference)",
+        ge=0.0,
+    )
     correction_limit: float = param(
-        0.03, "m", "bound on each component of the COM target's deviation from the reference", gt=0.0
+        0.03, "m", "bound on each component of the COM target's offset from the reference", gt=0.0
     )
     blend_gain: float = param(
-        0.0,
+        0.02,
         "-",
-        "the reference the plan starts from is also pulled towards the measured state (0: not)",
+        "share of the measured-minus-reference error removed from the planning state per cycle",
         ge=0.0,
         le=1.0,
     )
@@ -154,17 +164,15 @@ class DcmStabilizer(Stabilizer):
     """DCM tracking: the commanded ZMP corrects the measured DCM error, realised through the COM target."""
 
     Params = DcmParams
-    summary = "DCM tracking z_c = z + K (xi_m - xi_r) in the support polygon, via a COM-target correction"
+    summary = "DCM tracking z_c = z + K (xi_m - xi_r); the COM target moved by -G (xi_m - xi_r)"
 
     def __init__(self, params: DcmParams, robot: RobotDescription, dt: float) -> None:
         super().__init__(params, robot, dt)
         self._sole = shrunk_sole(robot.sole, params.zmp_margin, "stabilizer.zmp_margin")
         self._share = 1.0 if params.dcm_filter_time == 0.0 else min(1.0, dt / params.dcm_filter_time)
-        self._ch, self._sh = math.cosh(self.zeta * dt), math.sinh(self.zeta * dt)
 
     def reset(self, obs: Observation) -> None:
         super().reset(obs)
-        self.commanded = self.reference  # the COM state the IK follows
         self.error = (0.0, 0.0)  # filtered measured-minus-reference DCM [m]
         self.zmp = (obs.p_world_com[0], obs.p_world_com[1])
 
@@ -190,29 +198,17 @@ class DcmStabilizer(Stabilizer):
     def correct(self, command: Command, obs: Observation) -> tuple[tuple[float, float], tuple[float, float]]:
         p = self.params
         K = p.dcm_gain
-        zx, zy = command.p_world_zmp
-        zx, zy = zx + K * self.error[0], zy + K * self.error[1]
+        z0x, z0y = command.p_world_zmp
+        zx, zy = z0x + K * self.error[0], z0y + K * self.error[1]
         support = command.phase.support
         if support is None:
             zmp = project(support_polygon(command.T_world_left, command.T_world_right, self._sole), zx, zy)
         else:
             zmp = clip_to_sole(command.foot(support), self._sole, zx, zy)
         self.zmp = zmp
-        dx, dy = self.offset
-        c, r = self.commanded, self.reference
-        ch, sh, zeta = self._ch, self._sh, self.zeta
-        x, vx = _lipm(c.x, c.vx, zmp[0] - dx, zeta, ch, sh)
-        y, vy = _lipm(c.y, c.vy, zmp[1] - dy, zeta, ch, sh)
-        limit = p.correction_limit
-        if abs(x - r.x) > limit:
-            x, vx = r.x + math.copysign(limit, x - r.x), r.vx
-        if abs(y - r.y) > limit:
-            y, vy = r.y + math.copysign(limit, y - r.y), r.vy
-        self.commanded = ComState(x, y, vx, vy)
-        return (x, y), zmp
-
-
-def _lipm(x: float, v: float, zmp: float, zeta: float, ch: float, sh: float) -> tuple[float, float]:
-    """One exact cycle of the COM-ZMP model with the ZMP held constant."""
-    e = x - zmp
-    return zmp + e * ch + v / zeta * sh, e * zeta * sh + v * ch
+        g, limit, r = p.target_gain, p.correction_limit, self.reference
+        ox = -g * self.error[0]
+        oy = -g * self.error[1]
+        ox = limit if ox > limit else -limit if ox < -limit else ox
+        oy = limit if oy > limit else -limit if oy < -limit else oy
+        return (r.x + ox, r.y + oy), zmp

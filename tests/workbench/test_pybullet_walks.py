@@ -170,3 +170,21 @@ def test_preview_turns_back_after_a_goal_change_at_a_touchdown():
     summary = summarize(simulate(config), config)
     assert summary["outcome"] == "reached", (summary["outcome"], summary["outcome_reason"])
     assert summary["goal_error_m"] < 0.005
+
+
+@pytest.mark.parametrize(("stack", "zmp_rms_bound_m"), [("rail-zmp", 0.012), ("preview", 0.018)])
+def test_the_dcm_stabilizer_walks_paper_a(stack, zmp_rms_bound_m):
+    """stabilizer.kind = dcm reaches paper_a, its CoP closer to the command than under blend.
+
+    Under the profile's blend the ZMP RMS is 9.6 mm (rail-zmp) and 21.1 mm (preview); with the
+    DCM correction 8.9 and 14.5 mm. Realised through the integrated LIPM of the COM target, or
+    with the target offset cut where the commanded ZMP saturates, every run fell within 2 s.
+    """
+    from workbench.paths import resolve_config
+
+    config = load_config(
+        resolve_config("paper_a"), ["plant.kind=pybullet", f"locomotion.kind={stack}", "stabilizer.kind=dcm"]
+    )
+    summary = summarize(simulate(config), config)
+    assert summary["outcome"] == "reached", (summary["outcome"], summary["outcome_reason"])
+    assert summary["zmp_tracking_rms_m"] < zmp_rms_bound_m

@@ -82,17 +82,31 @@ def test_admittance_moves_the_com_target_against_the_zmp_error(mighty):
 
 @pytest.mark.parametrize("gain", [1.5, 3.0])
 def test_dcm_corrects_the_zmp_by_its_gain_times_the_dcm_error(mighty, gain):
-    """dcm: a measured DCM 2 mm ahead of the reference moves the commanded ZMP K x 2 mm forward."""
-    s = _stabilizer("dcm", mighty, dcm_gain=gain, dcm_filter_time=0.0)
+    """dcm: a measured DCM 2 mm ahead of the reference moves the commanded ZMP K x 2 mm forward,
+    and the COM target back by target_gain x 2 mm."""
+    s = _stabilizer("dcm", mighty, dcm_gain=gain, dcm_filter_time=0.0, blend_gain=0.0, target_gain=0.1)
     s.reset(_obs(mighty))
     zeta = mighty.zeta
     state = s.planning_state(_obs(mighty, vel=(0.002 * zeta, 0.0)))  # DCM error 2 mm in x
     assert not state.measured and state.vx == 0.0  # the plan starts from the reference
-    out = s.step(_command(mighty, zmp=(0.001, 0.0)), _obs(mighty))
+    out = s.step(_command(mighty, com=(0.004, 0.0), zmp=(0.001, 0.0)), _obs(mighty))
     assert out.p_world_zmp[0] == pytest.approx(0.001 + gain * 0.002, abs=1e-12)
     assert out.p_world_zmp[1] == pytest.approx(0.0, abs=1e-12)
-    # the COM target is the LIPM under that ZMP: pulled back relative to the reference
-    assert out.p_world_com[0] < 0.0
+    assert out.p_world_com[0] == pytest.approx(0.004 - 0.1 * 0.002, abs=1e-12)
+    assert out.p_world_com[1] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_dcm_blends_its_planning_state_and_bounds_the_target_offset(mighty):
+    """dcm: the planning state is pulled towards the measured one by blend_gain; the target offset
+    never exceeds correction_limit, however large the error."""
+    s = _stabilizer(
+        "dcm", mighty, dcm_filter_time=0.0, blend_gain=0.1, target_gain=1.0, correction_limit=0.002
+    )
+    s.reset(_obs(mighty))
+    state = s.planning_state(_obs(mighty, com=(0.02, 0.0), vel=(0.2, 0.0)))
+    assert state.x == pytest.approx(0.002) and state.vx == pytest.approx(0.02)
+    out = s.step(_command(mighty, com=(0.002, 0.0)), _obs(mighty))
+    assert out.p_world_com[0] == pytest.approx(0.002 - 0.002)  # the ZMP moved forward: the target back
 
 
 def test_dcm_saturates_the_zmp_into_the_support_polygon(mighty):
