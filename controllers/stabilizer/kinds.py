@@ -132,7 +132,7 @@ class DcmParams(StabilizerParams):
     dcm_gain: float = param(
         2.0,
         "-",
-        "K in z_c = z + K (xi_measured - xi_reference); the DCM error decays at zeta (K - 1)",
+        "K in the commanded ZMP z_c = z + K (xi_measured - xi_reference) (a CoP at z_c: decay zeta (K - 1))",
         gt=1.0,
     )
     dcm_filter_time: float = param(
