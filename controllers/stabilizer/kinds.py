@@ -73,10 +73,7 @@ class BlendStabilizer(Stabilizer):
 
     def plan_from(self, obs: Observation) -> ComState:
         m, _ = self.measured(obs)
-        r, k = self.reference, self.params.blend_gain
-        self.reference = ComState(
-            r.x + k * (m.x - r.x), r.y + k * (m.y - r.y), r.vx + k * (m.vx - r.vx), r.vy + k * (m.vy - r.vy)
-        )
+        self.reference = _pulled(self.reference, m, self.params.blend_gain)
         return self.reference
 
 
@@ -174,7 +171,6 @@ class DcmStabilizer(Stabilizer):
     def reset(self, obs: Observation) -> None:
         super().reset(obs)
         self.error = (0.0, 0.0)  # filtered measured-minus-reference DCM [m]
-        self.zmp = (obs.p_world_com[0], obs.p_world_com[1])
 
     def plan_from(self, obs: Observation) -> ComState:
         m, _ = self.measured(obs)
@@ -187,28 +183,28 @@ class DcmStabilizer(Stabilizer):
         self.error = (ex + a * (mx - rx - ex), ey + a * (my - ry - ey))
         k = self.params.blend_gain
         if k > 0.0:
-            self.reference = ComState(
-                r.x + k * (m.x - r.x),
-                r.y + k * (m.y - r.y),
-                r.vx + k * (m.vx - r.vx),
-                r.vy + k * (m.vy - r.vy),
-            )
+            self.reference = _pulled(r, m, k)
         return self.reference
 
     def correct(self, command: Command, obs: Observation) -> tuple[tuple[float, float], tuple[float, float]]:
         p = self.params
         K = p.dcm_gain
-        z0x, z0y = command.p_world_zmp
-        zx, zy = z0x + K * self.error[0], z0y + K * self.error[1]
+        zx, zy = command.p_world_zmp
+        zx, zy = zx + K * self.error[0], zy + K * self.error[1]
         support = command.phase.support
         if support is None:
             zmp = project(support_polygon(command.T_world_left, command.T_world_right, self._sole), zx, zy)
         else:
             zmp = clip_to_sole(command.foot(support), self._sole, zx, zy)
-        self.zmp = zmp
         g, limit, r = p.target_gain, p.correction_limit, self.reference
-        ox = -g * self.error[0]
-        oy = -g * self.error[1]
-        ox = limit if ox > limit else -limit if ox < -limit else ox
-        oy = limit if oy > limit else -limit if oy < -limit else oy
+        ox = max(-limit, min(limit, -g * self.error[0]))
+        oy = max(-limit, min(limit, -g * self.error[1]))
         return (r.x + ox, r.y + oy), zmp
+
+
+def _pulled(reference: ComState, measured: ComState, share: float) -> ComState:
+    """``reference`` moved ``share`` of the way towards ``measured`` (position and velocity)."""
+    r, m, k = reference, measured, share
+    return ComState(
+        r.x + k * (m.x - r.x), r.y + k * (m.y - r.y), r.vx + k * (m.vx - r.vx), r.vy + k * (m.vy - r.vy)
+    )

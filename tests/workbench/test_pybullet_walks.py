@@ -177,8 +177,9 @@ def test_the_dcm_stabilizer_walks_paper_a(stack, zmp_rms_bound_m):
     """stabilizer.kind = dcm reaches paper_a, its CoP closer to the command than under blend.
 
     Under the profile's blend the ZMP RMS is 9.6 mm (rail-zmp) and 21.1 mm (preview); with the
-    DCM correction 8.9 and 14.5 mm. Realised through the integrated LIPM of the COM target, or
-    with the target offset cut where the commanded ZMP saturates, every run fell within 2 s.
+    DCM correction 8.9 and 14.5 mm. Realised through the integrated LIPM of the COM target
+    (0.6-5.3 s), or with the target offset cut where the commanded ZMP saturates (1.5-3.2 s),
+    every run fell.
     """
     from workbench.paths import resolve_config
 
