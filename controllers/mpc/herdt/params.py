@@ -104,6 +104,9 @@ class HerdtMpcParams:
     max_backward_speed: float = param(0.05, "m/s", "backward saturation of the reference", gt=0.0)
     max_lateral_speed: float = param(0.045, "m/s", "lateral saturation of the reference", gt=0.0)
     max_turn_rate: float = param(20.0, "deg/s", "turning-rate saturation of the reference", gt=0.0)
+    standing_centring: bool = param(
+        True, "-", "standing, the velocity reference draws the COM to the middle of the soles (position_gain)"
+    )
     stop_tolerance: float = param(0.01, "m", "stand once the stance is this close to the goal", gt=0.0)
     stop_tolerance_yaw: float = param(2.0, "deg", "and within this yaw", gt=0.0)
     start_tolerance: float = param(0.02, "m", "walk again once the goal is this far from the stance", gt=0.0)

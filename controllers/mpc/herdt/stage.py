@@ -547,6 +547,25 @@ class HerdtMpc(LocomotionStage):
             centre=(centre,) * n,
         )
 
+    def _standing_reference(
+        self,
+        c_x: tuple[float, float, float],
+        c_y: tuple[float, float, float],
+        plan: SupportPlan,
+        intervals: tuple[float, ...],
+    ) -> np.ndarray:
+        """Standing: the velocity law previewed from the COM to the middle of the soles, (N, 2) [m/s].
+
+        The standing QP tracks this velocity (zero once the COM is there): with a zero
+        reference its COM would stay wherever the measured state leaves it, and a servo's
+        small CoP lag then lets it drift off the stance (module docstring).
+        """
+        if not self.params.standing_centring:
+            return np.zeros((len(intervals), 2))
+        yaw = self._trunk_yaw
+        cx, cy = plan.centre[0]
+        return preview_reference(Pose2(c_x[0], c_y[0], yaw), Pose2(cx, cy, yaw), intervals, self.params).v
+
     def _hull(self, a: Pose2, b: Pose2) -> tuple[tuple[float, float], ...]:
         """The hull of the soles at ``a`` and ``b`` (the last one kept: the feet stay put for a while)."""
         last = self._last_hull
@@ -578,8 +597,8 @@ class HerdtMpc(LocomotionStage):
         grid, intervals = self._grid(k)
         c_x, c_y = self._restart_state(obs)
         if self._mode == STAND:
-            ref_v = np.zeros((len(grid), 2))
             plan = self._standing_plan(len(grid))
+            ref_v = self._standing_reference(c_x, c_y, plan, intervals)
             steps: list[StepPreview] = []
             support_pose = None
         else:
@@ -732,7 +751,7 @@ class HerdtMpc(LocomotionStage):
 
         # reference: the LIPM integrated with the planned jerk, ZMP at mid-cycle
         h = self.dt
-        if walking and self._plan is not None:
+        if self._plan is not None:  # standing too: the centring reference (_standing_reference)
             vrx, vry = self._plan.reference_velocity(k)
             self._ref_path = (self._ref_path[0] + vrx * h, self._ref_path[1] + vry * h)
         self._ref_history.append(*self._ref_path)

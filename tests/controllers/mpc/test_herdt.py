@@ -424,3 +424,29 @@ def test_the_goal_is_planned_relative_to_the_support_foot_where_it_was_put_down(
     standing = HerdtMpc(HerdtMpcParams(solver="quadprog"), get_robot("mighty"), DT)
     standing.reset(obs)
     assert standing._goal_for_the_plan(moved_obs, goal) is goal  # standing: nothing is planned
+
+
+def _standing_after_push(impulse: tuple[float, float], centring: bool) -> tuple[float, float]:
+    """COM minus the middle of the soles [m] after 4 s standing, pushed at 0.5 s, on lipm."""
+    _, result, summary = run_lipm(
+        "locomotion.kind=herdt-mpc",
+        f"locomotion.standing_centring={str(centring).lower()}",
+        "scenario.duration=4",
+        "scenario.stop_when_settled=0",
+        "scenario.goals=[{t=0,x=0,y=0,yaw=0}]",
+        f"scenario.pushes=[{{t=0.5,impulse=[{impulse[0]},{impulse[1]}],duration=0.1}}]",
+    )
+    assert not result.fell and not result.footsteps  # absorbed standing
+    sole = get_robot("mighty").sole
+    last = dict(zip(TRACE_COLUMNS, result.trace[-1], strict=True))
+    middle_x = 0.5 * (last["left_x"] + last["right_x"]) + 0.5 * (sole.x_min + sole.x_max)
+    middle_y = 0.5 * (last["left_y"] + last["right_y"])
+    return last["com_x"] - middle_x, last["com_y"] - middle_y
+
+
+@pytest.mark.parametrize("impulse", [(0.15, 0.0), (0.0, 0.1)])
+def test_standing_draws_the_com_back_to_the_middle_of_the_soles(impulse):
+    """Standing, the velocity reference draws a pushed COM back between the soles (within 0.2 mm);
+    with a zero reference it stays where the push left it (over 1 mm away)."""
+    assert math.hypot(*_standing_after_push(impulse, centring=True)) < 2e-4
+    assert math.hypot(*_standing_after_push(impulse, centring=False)) > 1e-3

@@ -15,7 +15,7 @@ pytest.importorskip("placo")
 from robots import get_robot  # noqa: E402
 from workbench.config import load_config  # noqa: E402
 from workbench.errors import ConfigError  # noqa: E402
-from workbench.loop import build_stages, initial_stance, simulate  # noqa: E402
+from workbench.loop import TRACE_COLUMNS, build_stages, initial_stance, simulate  # noqa: E402
 from workbench.metrics import summarize  # noqa: E402
 from workbench.plants.mujoco_plant import MujocoParams, mjcf_from_urdf  # noqa: E402
 
@@ -113,3 +113,25 @@ def test_without_mujoco_the_plant_is_unavailable_with_the_install_hint():
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "mujoco" in lines[0] and ".[mujoco]" in lines[0], proc.stderr
+
+
+def test_herdt_mpc_stands_at_its_goal_without_drifting():
+    """herdt-mpc on mujoco, 5 s standing after a 0.1 m walk: the COM stays between the soles (a zero
+    standing velocity reference let it drift 55 mm away by then, and fall on paper_b at 10.6 s)."""
+    config = load_config(
+        None,
+        [
+            "plant.kind=mujoco", "locomotion.kind=herdt-mpc", "scenario.duration=7",
+            "scenario.stop_when_settled=0", "scenario.goals=[{t=0,x=0.1,y=0,yaw=0}]",
+        ],
+    )  # fmt: skip
+    result = simulate(config)
+    summary = summarize(result, config)
+    assert summary["outcome"] == "reached", summary["outcome_reason"]
+    sole = get_robot("mighty").sole
+    trace = result.trace
+    col = {name: i for i, name in enumerate(TRACE_COLUMNS)}
+    last = trace[-1]
+    middle_x = 0.5 * (last[col["left_x"]] + last[col["right_x"]]) + 0.5 * (sole.x_min + sole.x_max)
+    middle_y = 0.5 * (last[col["left_y"]] + last[col["right_y"]])
+    assert math.hypot(last[col["com_x"]] - middle_x, last[col["com_y"]] - middle_y) < 0.005
