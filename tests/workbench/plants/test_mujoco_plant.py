@@ -116,8 +116,8 @@ def test_without_mujoco_the_plant_is_unavailable_with_the_install_hint():
 
 
 def test_herdt_mpc_stands_at_its_goal_without_drifting():
-    """herdt-mpc on mujoco, 5 s standing after a 0.1 m walk: the COM stays between the soles (a zero
-    standing velocity reference let it drift 55 mm away by then, and fall on paper_b at 10.6 s)."""
+    """herdt-mpc on mujoco, 5 s standing after a 0.1 m walk: the COM stays between the soles (0.7 mm
+    from their middle; a zero standing velocity reference let it drift 106 mm away by then)."""
     config = load_config(
         None,
         [
