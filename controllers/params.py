@@ -158,23 +158,27 @@ def param_fields(cls: type) -> dict[str, tuple[dataclasses.Field, Any]]:
     return {f.name: (f, hints[f.name]) for f in dataclasses.fields(cls)}
 
 
-def build_params(cls: type[T], data: Mapping[str, Any], section: str) -> T:
+def build_params(
+    cls: type[T], data: Mapping[str, Any], section: str, sections: Mapping[str, str] | None = None
+) -> T:
     """Build parameter dataclass ``cls`` from ``data``; unknown keys and bad values raise.
 
     Args:
         cls: a dataclass whose fields were declared with :func:`param`.
         data: key -> value, as read from TOML.
         section: prefix for error messages (e.g. ``"locomotion"``).
+        sections: the prefix of the keys read from another table (e.g. a kind's sub-table).
     """
     fields = param_fields(cls)
+    prefix = sections or {}
     for key in data:
         if key not in fields:
             valid = ", ".join(sorted(fields)) or "(none)"
-            raise ParameterError(f"{section}.{key}: unknown key; valid keys: {valid}")
+            raise ParameterError(f"{prefix.get(key, section)}.{key}: unknown key; valid keys: {valid}")
     values = {}
     for key, value in data.items():
         f, tp = fields[key]
-        where = f"{section}.{key}"
+        where = f"{prefix.get(key, section)}.{key}"
         value = coerce(value, tp, where)
         check_range(value, f, where)  # in the user's unit (degrees for an angle)
         values[key] = to_radians(value) if f.metadata.get("unit") in ANGLE_UNITS else value

@@ -246,8 +246,10 @@ def _stabilizer(table: Mapping[str, Any], kind: str) -> StageChoice:
                 )
             continue
         settings[key] = value
-    settings.update(table.get(kind, {}))
-    return StageChoice(kind, build_params(cls.Params, settings, "stabilizer"))
+    own = table.get(kind, {})
+    settings.update(own)
+    sections = dict.fromkeys(own, f"stabilizer.{kind}")
+    return StageChoice(kind, build_params(cls.Params, settings, "stabilizer", sections))
 
 
 def build_config(data: Mapping[str, Any], source: str = "") -> RunConfig:

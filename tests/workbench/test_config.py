@@ -138,6 +138,10 @@ def test_set_overrides_file(tmp_path):
         (["bogus.key=1"], "unknown section"),
         (["nodot=1"], "section.key=value"),
         (["locomotion.step_time"], "section.key=value"),
+        # a stabilizer kind's own table is named as the user wrote it
+        (["stabilizer.kind=blend", "stabilizer.blend.blend_gain=2"], "stabilizer.blend.blend_gain = 2.0"),
+        (["stabilizer.kind=blend", "stabilizer.blend.gain=2"], "stabilizer.blend.gain: unknown key"),
+        (["stabilizer.kind=blend", "stabilizer.blend_gain=2"], "stabilizer.blend_gain = 2.0"),
     ],
 )
 def test_bad_input_gives_one_line_error(overrides, fragment):
