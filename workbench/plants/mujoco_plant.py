@@ -189,10 +189,14 @@ class MujocoPlant(Plant):
         # the bodies carrying the soles: the parents of the sole-frame bodies
         self._foot_bodies = {int(model.body_parentid[b]): side for side, b in enumerate(self._feet)}
         self._geom_body = model.geom_bodyid.tolist()
+        # per geom: the foot whose sole it carries (0 left, 1 right), -1 for any other body
+        self._geom_foot = [self._foot_bodies.get(b, -1) for b in self._geom_body]
         self._body_names = {b: model.body(b).name for b in range(model.nbody)}
         self._p_trunk_inertial = model.body_ipos[self._root].copy()  # inertial frame in the trunk frame
         self._max_tilt = params.max_trunk_tilt
-        self._force = np.zeros(6)
+        # a contact's rows summed into its normal force: its pyramid edges, or the elliptic cone's first
+        condim = 4 if params.torsional_friction > 0.0 else 3
+        self._pyramid_edges = 2 * (condim - 1) if params.cone == "pyramidal" else 1
         self._kinematics: WholeBodyKinematics | None = None
         self.sub_timings_ns = {"physics": 0}
         self._push_end = 0.0
@@ -276,52 +280,72 @@ class MujocoPlant(Plant):
         From the contacts of the last step, with its forces (before the next step's
         collision detection replaces them).
         """
-        model, data = self.model, self.data
-        force = [0.0, 0.0]
-        moment = [0.0, 0.0, 0.0, 0.0]  # sum fn x, fn y per foot
+        data = self.data
+        fl = fr = lx = ly = rx = ry = 0.0  # per foot: sum fn, fn x, fn y
         fx = fy = ftot = 0.0
         other = None
-        ncon = data.ncon
-        if ncon:
-            f6 = self._force
-            floor, geom_body, foot_bodies = self._floor, self._geom_body, self._foot_bodies
+        if data.ncon:
+            floor, geom_foot = self._floor, self._geom_foot
             contact = data.contact
             geom1, geom2, positions = contact.geom1.tolist(), contact.geom2.tolist(), contact.pos.tolist()
-            contact_force = mujoco.mj_contactForce
-            for i in range(ncon):
-                g1, g2 = geom1[i], geom2[i]
+            normals = self._normal_forces(contact)
+            for g1, g2, fn, (px, py, _) in zip(geom1, geom2, normals, positions, strict=True):
                 if g1 == floor:
-                    body = geom_body[g2]
+                    geom = g2
                 elif g2 == floor:
-                    body = geom_body[g1]
+                    geom = g1
                 else:
                     continue
-                contact_force(model, data, i, f6)
-                fn = float(f6[0])
                 if fn <= 0.0:
                     continue
-                foot = foot_bodies.get(body)
-                if foot is None:
-                    other = body
+                foot = geom_foot[geom]
+                if foot < 0:
+                    other = self._geom_body[geom]
                     continue
-                position = positions[i]
-                px, py = position[0], position[1]
-                force[foot] += fn
-                moment[2 * foot] += fn * px
-                moment[2 * foot + 1] += fn * py
+                if foot == 0:
+                    fl += fn
+                    lx += fn * px
+                    ly += fn * py
+                else:
+                    fr += fn
+                    rx += fn * px
+                    ry += fn * py
                 fx += fn * px
                 fy += fn * py
                 ftot += fn
         self.total_normal_force = ftot
-        fl, fr = force
         return (
             fl,
             fr,
             (fx / ftot, fy / ftot) if ftot > 0.0 else None,
             other,
-            (moment[0] / fl, moment[1] / fl) if fl > 0.0 else None,
-            (moment[2] / fr, moment[3] / fr) if fr > 0.0 else None,
+            (lx / fl, ly / fl) if fl > 0.0 else None,
+            (rx / fr, ry / fr) if fr > 0.0 else None,
         )
+
+    def _normal_forces(self, contact: Any) -> list[float]:
+        """The normal force of every contact [N], what ``mj_contactForce`` gives in its first entry.
+
+        Read from the constraint forces: in a pyramidal cone the sum of the contact's
+        ``2 (condim - 1)`` pyramid-edge forces, in the order MuJoCo sums them; in an elliptic
+        cone its first row. Every geom has the same ``condim`` (:func:`mjcf_from_urdf`); a
+        contact without constraint rows (``efc_address < 0``) carries none. Plain floats: on a
+        handful of contacts, fewer calls than one per contact or numpy's indexing.
+        """
+        forces = self.data.efc_force.tolist()
+        edges = self._pyramid_edges
+        normals = []
+        for a in contact.efc_address.tolist():
+            if a < 0:
+                normals.append(0.0)
+            elif edges == 4:
+                normals.append(forces[a] + forces[a + 1] + forces[a + 2] + forces[a + 3])
+            else:
+                fn = forces[a]
+                for k in range(1, edges):
+                    fn += forces[a + k]
+                normals.append(fn)
+        return normals
 
     def _observe(self, contacts: tuple) -> Observation:
         """The observation of the state after the step, its kinematics computed (``mj_step1``).

@@ -7,6 +7,7 @@ import subprocess
 import sys
 import xml.etree.ElementTree as ET
 
+import numpy as np
 import pytest
 
 mujoco = pytest.importorskip("mujoco")
@@ -73,6 +74,37 @@ def test_standing_the_cop_is_under_the_com_and_the_force_is_the_weight():
         assert obs.contact_left and obs.contact_right
         assert plant.total_normal_force == pytest.approx(plant.weight_n, rel=0.02)
         assert math.dist(obs.p_world_zmp, obs.p_world_com[:2]) < 0.003
+    finally:
+        plant.close()
+
+
+@pytest.mark.parametrize(
+    "settings",
+    [[], ["plant.torsional_friction=0.004"], ['plant.cone="elliptic"']],
+    ids=["pyramidal-condim3", "pyramidal-condim4", "elliptic"],
+)
+def test_the_normal_forces_read_at_once_are_mujocos_own(settings):
+    """Every contact's normal force, read from the constraint forces in one go, equals the first
+    entry of ``mj_contactForce``, contact by contact, while the robot rocks on its feet."""
+    config = load_config(None, [*STAND, *settings])
+    plant, _, _, _ = build_stages(config)
+    try:
+        plant.reset(*initial_stance(config))
+        targets = plant._q_target_prev.copy()
+        f6 = np.zeros(6)
+        compared = 0
+        for k in range(300):
+            targets[0] = plant._q_target_prev[0] + 0.05 * math.sin(0.05 * k)  # a hip sways
+            plant.step(None, targets)
+            data = plant.data
+            if not data.ncon:
+                continue
+            normals = plant._normal_forces(data.contact)
+            for i in range(data.ncon):
+                mujoco.mj_contactForce(plant.model, data, i, f6)
+                assert normals[i] == f6[0]  # the same sum, in the same order: equal, not close
+                compared += 1
+        assert compared > 300
     finally:
         plant.close()
 
