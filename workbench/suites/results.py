@@ -22,6 +22,7 @@ import gzip
 import io
 import json
 import os
+import shutil
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -99,6 +100,12 @@ class ResultsWriter:
     def __init__(self, folder: Path) -> None:
         folder.mkdir(parents=True, exist_ok=True)
         self.path = folder / RESULTS_NAME
+        compressed = folder / (RESULTS_NAME + ".gz")
+        if not self.path.exists() and compressed.exists():
+            # a published folder holds only the compressed file: continue it, not a new one
+            # that would hide its rows from every reader (results_file prefers results.csv)
+            with gzip.open(compressed, "rb") as source, open(self.path, "wb") as target:
+                shutil.copyfileobj(source, target)
         if self.path.exists():
             _cut_partial_line(self.path)
             with open(self.path, newline="") as f:

@@ -1,6 +1,9 @@
 """Tests of suite execution: rows, failure rows, resume, a killed bench, Dask."""
 
+import dataclasses
+import gzip
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -30,6 +33,23 @@ def test_rows_are_written_and_a_second_bench_skips_them(tmp_path):
     again = run_suite(expansion, tmp_path / "out", InProcess())
     assert again.progress.to_run == 0 and again.progress.skipped == 3
     assert set(count_lines(tmp_path / "out").values()) == {1}
+
+
+def test_a_bench_into_a_published_folder_extends_its_compressed_results(tmp_path):
+    """A folder that holds only ``results.csv.gz`` (as published) and a suite grown by new runs:
+    the bench skips the published runs and adds the new ones, and every reader sees them all."""
+    path = write_suite(tmp_path)
+    expansion = expand(load_suite(path))
+    out = tmp_path / "out"
+    run_suite(dataclasses.replace(expansion, runs=expansion.runs[:2]), out, InProcess())
+    with open(out / "results.csv", "rb") as plain, gzip.open(out / "results.csv.gz", "wb") as packed:
+        shutil.copyfileobj(plain, packed)
+    (out / "results.csv").unlink()
+    again = run_suite(expansion, out, InProcess())
+    assert again.progress.skipped == 2 and again.progress.to_run == 1
+    rows = read_rows(out)
+    assert {r["run_id"] for r in rows} == {r.run_id for r in expansion.runs}
+    assert set(count_lines(out).values()) == {1}
 
 
 def test_raising_run_becomes_a_failure_row(tmp_path, faulty_stage):
