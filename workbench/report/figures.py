@@ -138,27 +138,38 @@ def success_map(
 def push_figure(
     suite: SuiteData, envelope: Mapping[tuple[str, str], Mapping[float, float]], out: Path
 ) -> Path | None:
-    """Largest impulse survived per direction, a polar curve per stack and plant."""
+    """Largest impulse survived per direction: a polar curve per stack, a panel per plant (a stack
+    keeps its colour from panel to panel)."""
     directions = sorted({d for env in envelope.values() for d in env})
     if not directions:
         return None
     plt = _pyplot()
-    fig = plt.figure(figsize=(6.5, 5.5))
-    ax = fig.add_subplot(projection="polar")
+    plants = list(dict.fromkeys(plant for _, plant in envelope))
+    stacks = list(dict.fromkeys(stack for stack, _ in envelope))
+    colours = {stack: f"C{i % 10}" for i, stack in enumerate(stacks)}
+    fig = plt.figure(figsize=(1.0 + 4.6 * len(plants), 5.0))
     theta = np.radians([*directions, directions[0]])
-    for (stack, plant), env in envelope.items():
-        radii = [env.get(d, 0.0) for d in directions]
-        ax.plot(theta, [*radii, radii[0]], "o-", lw=1.5, ms=4, label=label(stack, plant))
-    ax.set_theta_zero_location("E")
-    ax.set_xticks(np.radians(directions))
-    ax.set_xticklabels([f"{d:g}" for d in directions], fontsize=8)
-    ax.set_title(
-        f"{suite.name}: largest impulse survived at every phase [N s]\n(0 = forward, 90 = left)", fontsize=10
+    top = max(max(env.values(), default=0.0) for env in envelope.values()) or 1.0
+    for i, plant in enumerate(plants):
+        ax = fig.add_subplot(1, len(plants), i + 1, projection="polar")
+        for (stack, on), env in envelope.items():
+            if on != plant:
+                continue
+            radii = [env.get(d, 0.0) for d in directions]
+            ax.plot(theta, [*radii, radii[0]], "o-", lw=1.5, ms=4, color=colours[stack], label=stack)
+        ax.set_theta_zero_location("E")
+        ax.set_ylim(0.0, 1.05 * top)
+        ax.set_xticks(np.radians(directions))
+        ax.set_xticklabels([f"{d:g}" for d in directions], fontsize=8)
+        ax.set_title(plant, fontsize=10)
+    handles = [plt.Line2D([], [], color=colours[s], marker="o", lw=1.5, ms=4, label=s) for s in stacks]
+    fig.legend(handles=handles, loc="lower center", ncol=len(stacks), fontsize=8, frameon=False)
+    fig.suptitle(
+        f"{suite.name}: largest impulse survived at every phase [N s] (0 = forward, 90 = left)", fontsize=10
     )
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.07, 1, 0.95))
     path = out / f"push-envelope-{_slug(suite.name)}.png"
-    fig.savefig(path, dpi=110, bbox_inches="tight")  # the legend sits outside the axes
+    fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
 
