@@ -170,7 +170,12 @@ class MujocoPlant(Plant):
         self.model = mujoco.MjModel.from_xml_string(mjcf_from_urdf(robot, params))
         self.data = mujoco.MjData(self.model)
         model = self.model
-        self._root = model.body("trunk").id if robot.trunk_frame == "trunk" else 1
+        # the floating base (the URDF's root link, the free joint's body): the robot's COM is its
+        # subtree's, pushes act on it; the trunk frame's body, for the fall criteria (on mighty
+        # the same body; on G1 a massless frame fixed on the pelvis, its own subtree)
+        self._base = next(b for b in range(1, model.nbody) if model.body_parentid[b] == 0)
+        names = {model.body(b).name for b in range(model.nbody)}
+        self._trunk = model.body(robot.trunk_frame).id if robot.trunk_frame in names else self._base
         self._floor = model.geom("floor").id
         joints = [model.joint(name) for name in robot.joint_names]
         self._qpos = contiguous_index([int(j.qposadr[0]) for j in joints])
@@ -192,7 +197,7 @@ class MujocoPlant(Plant):
         # per geom: the foot whose sole it carries (0 left, 1 right), -1 for any other body
         self._geom_foot = [self._foot_bodies.get(b, -1) for b in self._geom_body]
         self._body_names = {b: model.body(b).name for b in range(model.nbody)}
-        self._p_trunk_inertial = model.body_ipos[self._root].copy()  # inertial frame in the trunk frame
+        self._p_base_inertial = model.body_ipos[self._base].copy()  # inertial frame in the base frame
         self._max_tilt = params.max_trunk_tilt
         # a contact's rows summed into its normal force: its pyramid edges, or the elliptic cone's first
         condim = 4 if params.torsional_friction > 0.0 else 3
@@ -215,13 +220,13 @@ class MujocoPlant(Plant):
         err = kin.stand(T_world_left, T_world_right)
         if err > 1e-4:
             raise RunError(f"mujoco plant: no standing posture for the feet given (error {err:.2e} m)")
-        T_trunk = kin.T_world_trunk
-        q_joints = np.array(kin.q_joints)
         model, data = self.model, self.data
+        T_base = kin.model.get_T_world_frame(model.body(self._base).name)  # the free joint's pose
+        q_joints = np.array(kin.q_joints)
         mujoco.mj_resetData(model, data)
         quat = np.zeros(4)
-        mujoco.mju_mat2Quat(quat, np.ascontiguousarray(T_trunk[:3, :3]).ravel())  # w, x, y, z
-        data.qpos[0:3] = T_trunk[:3, 3]
+        mujoco.mju_mat2Quat(quat, np.ascontiguousarray(T_base[:3, :3]).ravel())  # w, x, y, z
+        data.qpos[0:3] = T_base[:3, 3]
         data.qpos[3:7] = quat
         data.qpos[self._qpos] = q_joints
         data.ctrl[self._ctrl_pos] = q_joints
@@ -241,7 +246,7 @@ class MujocoPlant(Plant):
 
     # ------------------------------------------------------------------ stepping
     def push(self, impulse: tuple[float, float], duration: float) -> None:
-        self.data.xfrc_applied[self._root, 0:3] = (impulse[0] / duration, impulse[1] / duration, 0.0)
+        self.data.xfrc_applied[self._base, 0:3] = (impulse[0] / duration, impulse[1] / duration, 0.0)
         self._pushing = True
         self._push_end = self.t + duration
 
@@ -259,7 +264,7 @@ class MujocoPlant(Plant):
             np.divide(np.subtract(q_targets, previous, out=self._dq_target), self.dt, out=self._ctrl_dq)
             previous[:] = q_targets
         if self._pushing and self.t >= self._push_end - 1e-12:
-            data.xfrc_applied[self._root] = 0.0
+            data.xfrc_applied[self._base] = 0.0
             self._pushing = False
         clock = time.perf_counter_ns
         t0 = clock()
@@ -355,9 +360,9 @@ class MujocoPlant(Plant):
         """
         model, data = self.model, self.data
         mujoco.mj_subtreeVel(model, data)
-        root = self._root
-        com = tuple(self._subtree_com[root].tolist())
-        vcom = tuple(self._subtree_linvel[root].tolist())
+        base, trunk = self._base, self._trunk
+        com = tuple(self._subtree_com[base].tolist())
+        vcom = tuple(self._subtree_linvel[base].tolist())
         xpos, xmat = self._xpos, self._xmat
         left, right = self._feet
         lx, ly, lz = xpos[left].tolist()
@@ -373,8 +378,8 @@ class MujocoPlant(Plant):
             force_left > threshold, force_right > threshold, zmp, q_joints, dq_joints,
             force_left, force_right, cop_left, cop_right,
         )  # fmt: skip
-        trunk_z = xpos[root][2]
-        tilt = math.acos(min(1.0, max(-1.0, xmat[root][8])))
+        trunk_z = xpos[trunk][2]
+        tilt = math.acos(min(1.0, max(-1.0, xmat[trunk][8])))
         if tilt > self.max_tilt_rad:
             self.max_tilt_rad = tilt
         if not self.fall.fell:
@@ -386,8 +391,8 @@ class MujocoPlant(Plant):
                 self._fall(self.t, f"link_on_ground:{self._body_names.get(other, other)}")
         if self.t >= self._next_keyframe - 1e-9:
             w, x, y, z = data.qpos[3:7].tolist()
-            R = data.xmat[root].reshape(3, 3)
-            p_inertial = data.xpos[root] + R @ self._p_trunk_inertial
+            R = data.xmat[base].reshape(3, 3)
+            p_inertial = data.xpos[base] + R @ self._p_base_inertial
             self.keyframes.append(
                 (self.t, tuple(p_inertial.tolist()), (x, y, z, w), tuple(q_joints.tolist()))
             )

@@ -14,6 +14,7 @@ mujoco = pytest.importorskip("mujoco")
 pytest.importorskip("placo")
 
 from robots import get_robot  # noqa: E402
+from tests.conftest import needs_example_robot_data  # noqa: E402
 from workbench.config import load_config  # noqa: E402
 from workbench.errors import ConfigError  # noqa: E402
 from workbench.loop import TRACE_COLUMNS, build_stages, initial_stance, simulate  # noqa: E402
@@ -74,6 +75,25 @@ def test_standing_the_cop_is_under_the_com_and_the_force_is_the_weight():
         assert obs.contact_left and obs.contact_right
         assert plant.total_normal_force == pytest.approx(plant.weight_n, rel=0.02)
         assert math.dist(obs.p_world_zmp, obs.p_world_com[:2]) < 0.003
+    finally:
+        plant.close()
+
+
+@pytest.mark.parametrize("robot", ["mighty", pytest.param("g1", marks=needs_example_robot_data)])
+def test_the_measured_com_is_the_whole_robots(robot):
+    """At reset the measured COM is the kinematic model's (pinocchio's, through PlaCo) and the feet
+    sit where they were asked, on a robot whose trunk frame is the root link (mighty) and on one
+    where it is a massless frame fixed on the pelvis (G1: it measured that frame's own subtree,
+    the pelvis origin, 57 mm behind and 68 mm above the COM, and fell at once)."""
+    config = load_config(None, [*STAND, f"robot.kind={robot}"])
+    plant, _, _, _ = build_stages(config)
+    try:
+        left, right = initial_stance(config)
+        obs = plant.reset(left, right)
+        p_model = plant._kinematics.model.com_world()
+        assert math.dist(obs.p_world_com, p_model) < 1e-4
+        assert math.dist(obs.T_world_left[:2], left[:2]) < 1e-4
+        assert math.dist(obs.T_world_right[:2], right[:2]) < 1e-4
     finally:
         plant.close()
 
