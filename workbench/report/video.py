@@ -25,6 +25,10 @@ from workbench.metrics import COL
 from workbench.quiet import silenced_fds
 
 WIDTH, HEIGHT = 320, 240  # [px]
+# the camera looks at a point this many COM heights above the floor, from this many COM heights
+# away: the whole robot in the frame whatever its size (mighty: 0.24 m from 1.15 m)
+CAMERA_TARGET_HEIGHT = 0.92
+CAMERA_DISTANCE = 4.4
 
 
 class Scene:
@@ -46,6 +50,8 @@ class Scene:
         cid = self.cid
         load_floor(cid, 1.0)
         self.body, links = load_robot(cid, robot)
+        self.camera_height = CAMERA_TARGET_HEIGHT * robot.com_height
+        self.camera_distance = CAMERA_DISTANCE * robot.com_height
         self.joints = [links["joint:" + n] for n in robot.joint_names]
         sole = robot.sole
         half_sole = (0.5 * sole.length, 0.5 * sole.width, 0.0015)
@@ -74,6 +80,13 @@ class Scene:
         c, s = math.cos(yaw), math.sin(yaw)
         ox, oy = self.sole_offset
         self._place(body, x + c * ox - s * oy, y + s * ox + c * oy, z, yaw)
+
+    def view(self, p_base: Sequence[float]) -> list[float]:
+        """The camera's view matrix: from behind the robot's left, towards its base at ``p_base``."""
+        return self.pb.computeViewMatrixFromYawPitchRoll(
+            cameraTargetPosition=[p_base[0], p_base[1], self.camera_height], distance=self.camera_distance,
+            yaw=50.0, pitch=-25.0, roll=0.0, upAxisIndex=2, physicsClientId=self.cid,
+        )  # fmt: skip
 
     def render(self, keyframe: tuple, goals: Sequence[Any], row: np.ndarray | None) -> np.ndarray:
         """The image (HEIGHT, WIDTH, 3) of the robot at a recorded pose, markers as of its time."""
@@ -104,12 +117,13 @@ class Scene:
             ):
                 if math.isfinite(zx) and math.isfinite(zy):
                     self._place(marker, zx, zy, 0.004, 0.0)
-        view = pb.computeViewMatrixFromYawPitchRoll(
-            cameraTargetPosition=[p_base[0], p_base[1], 0.24], distance=1.15, yaw=50.0, pitch=-25.0,
-            roll=0.0, upAxisIndex=2, physicsClientId=cid,
-        )  # fmt: skip
         _w, _h, rgba, _depth, _seg = pb.getCameraImage(
-            WIDTH, HEIGHT, view, self.projection, renderer=pb.ER_TINY_RENDERER, physicsClientId=cid
+            WIDTH,
+            HEIGHT,
+            self.view(p_base),
+            self.projection,
+            renderer=pb.ER_TINY_RENDERER,
+            physicsClientId=cid,
         )
         return np.reshape(np.asarray(rgba, dtype=np.uint8), (HEIGHT, WIDTH, 4))[:, :, :3]
 

@@ -9,7 +9,10 @@ import pytest
 pytest.importorskip("pybullet")
 pytest.importorskip("placo")
 
+from tests.conftest import needs_example_robot_data  # noqa: E402
 from workbench.cli import main  # noqa: E402
+from workbench.config import load_config  # noqa: E402
+from workbench.loop import build_stages, initial_stance  # noqa: E402
 
 
 def test_run_video_writes_an_animation_with_a_frame_per_recorded_pose(tmp_path):
@@ -31,3 +34,50 @@ def test_run_video_writes_an_animation_with_a_frame_per_recorded_pose(tmp_path):
         image.seek(image.n_frames - 1)  # the last frame decodes
         assert image.convert("RGB").getbbox() is not None
     assert 10_000 < files[0].stat().st_size < 800_000
+
+
+@pytest.mark.parametrize("robot", ["mighty", pytest.param("g1", marks=needs_example_robot_data)])
+def test_the_whole_standing_robot_is_in_the_frame(robot):
+    """The camera frames the robot by its size: standing, no pixel of it on the image's border
+    (the G1, 2.4 times mighty's height, lost its torso to the top edge), and it fills a good part
+    of the image height."""
+    import numpy as np
+    import pybullet as pb
+
+    from robots import get_robot
+    from workbench.report.video import HEIGHT, WIDTH, Scene
+
+    description = get_robot(robot)
+    config = load_config(
+        None, [f"robot.kind={robot}", "scenario.duration=1", "scenario.goals=[{t=0,x=0,y=0,yaw=0}]"]
+    )
+    plant, _, _, _ = build_stages(config)
+    try:
+        plant.reset(*initial_stance(config))
+        assert plant.keyframes, "the plant recorded no pose at reset"
+        keyframe = plant.keyframes[0]
+    finally:
+        plant.close()
+    scene = Scene(description, [])
+    try:
+        scene.render(keyframe, [], None)
+        view = pb.computeViewMatrixFromYawPitchRoll(
+            cameraTargetPosition=[keyframe[1][0], keyframe[1][1], scene.camera_height],
+            distance=scene.camera_distance,
+            yaw=50.0,
+            pitch=-25.0,
+            roll=0.0,
+            upAxisIndex=2,
+            physicsClientId=scene.cid,
+        )
+        *_, seg = pb.getCameraImage(
+            WIDTH, HEIGHT, view, scene.projection, renderer=pb.ER_TINY_RENDERER, physicsClientId=scene.cid
+        )
+    finally:
+        scene.close()
+    mask = (np.reshape(np.asarray(seg), (HEIGHT, WIDTH)) & ((1 << 24) - 1)) == scene.body
+    rows = np.flatnonzero(mask.any(axis=1))
+    cols = np.flatnonzero(mask.any(axis=0))
+    assert rows.size and cols.size
+    assert rows[0] > 0 and rows[-1] < HEIGHT - 1 and cols[0] > 0 and cols[-1] < WIDTH - 1
+    assert rows[-1] - rows[0] > 0.3 * HEIGHT
