@@ -31,6 +31,8 @@ def test_the_plant_and_robot_profile_applies_and_is_recorded():
     assert config.stabilizer.kind == "blend" and config.stabilizer.params.blend_gain == 0.02
     assert config.stabilizer.params.momentum_gain == 1.0
     assert config.locomotion["zmp-stepping"]["liftoff_margin"] == pytest.approx(0.015)
+    preview = load_config(None, [*SCENARIO, "plant.kind=pybullet", "locomotion.kind=preview"])
+    assert preview.locomotion["preview"]["liftoff_margin"] == 0.0  # lifts off once its ZMP is in the sole
     assert config.to_dict()["profile"] == {"name": "pybullet-mighty"}
     lipm = load_config(None, [*SCENARIO, "plant.kind=lipm"])
     assert lipm.profile == "lipm-mighty" and lipm.stabilizer.kind == "measured"

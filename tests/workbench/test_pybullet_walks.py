@@ -148,30 +148,6 @@ def test_goal_change_40_ms_before_touchdown_does_not_stall():
     assert summary["steps"] >= 4
 
 
-def test_preview_turns_back_after_a_goal_change_at_a_touchdown():
-    """spread's change-step-3 under the default profile: preview reaches the turned goal.
-
-    The change comes with a touchdown and the rails name the landed foot again; later in the
-    turn the COM reaches a touchdown still moving 0.3 m/s towards the landed foot. With the
-    lift-off held until the ZMP was 15 mm inside the support sole, the robot stayed in double
-    support while the capture point left both soles, and fell at 8.6 s.
-    """
-    config = load_config(
-        None,
-        [
-            "plant.kind=pybullet",
-            "locomotion.kind=preview",
-            "scenario.duration=16.0",
-            "scenario.stop_when_settled=0.5",
-            "scenario.goals=[{t=0,x=0.4,y=0,yaw=0},{t=2.0,x=0,y=-0.4,yaw=-90}]",
-        ],
-    )
-    assert config.locomotion["preview"]["liftoff_margin"] == 0.0
-    summary = summarize(simulate(config), config)
-    assert summary["outcome"] == "reached", (summary["outcome"], summary["outcome_reason"])
-    assert summary["goal_error_m"] < 0.005
-
-
 @pytest.mark.parametrize(("stack", "zmp_rms_bound_m"), [("rail-zmp", 0.012), ("preview", 0.018)])
 def test_the_dcm_stabilizer_walks_paper_a(stack, zmp_rms_bound_m):
     """stabilizer.kind = dcm reaches paper_a, its CoP closer to the command than under blend.

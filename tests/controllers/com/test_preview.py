@@ -282,6 +282,25 @@ def test_preview_stack_walks_the_paper_scenarios(scenario):
         assert summary["goal_error_deg"] <= 5.0
 
 
+@pytest.mark.parametrize("change_time", [2.0, 2.2])
+def test_preview_turns_back_after_a_goal_change_at_the_third_step(change_time):
+    """spread's change-step-3 on lipm: walking forward, the goal turns to {0, -0.4 m, -90 deg} at
+    a touchdown, the rails name the landed foot again, and preview reaches the turned goal.
+
+    On pybullet this point is marginal: it reached on a Xeon (the published spread) and falls at
+    3.46 s on an AMD EPYC with the same code, its neighbours (0.1 s earlier or later, or a 45 deg
+    turn) falling there too; the servoed robot, not the plan, decides it (README, limitations).
+    """
+    _, _, summary = run_lipm(
+        "locomotion.kind=preview",
+        "scenario.duration=16.0",
+        "scenario.stop_when_settled=0.5",
+        goals_toml((0.0, 0.4, 0.0, 0.0), (change_time, 0.0, -0.4, -90.0)),
+    )
+    assert summary["outcome"] == "reached", (summary["outcome"], summary["outcome_reason"])
+    assert summary["goal_error_m"] < 0.005
+
+
 @pytest.mark.parametrize("feedback", ["reference", "blend", "admittance"])
 def test_feedback_schemes_walk(feedback):
     """The other stabilizer kinds work under preview control on lipm too."""
