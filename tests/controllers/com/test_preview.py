@@ -288,8 +288,8 @@ def test_preview_turns_back_after_a_goal_change_at_the_third_step(change_time):
     a touchdown, the rails name the landed foot again, and preview reaches the turned goal.
 
     On pybullet this point is marginal: it reached on a Xeon (the published spread) and falls at
-    3.46 s on an AMD EPYC with the same code, its neighbours (0.1 s earlier or later, or a 45 deg
-    turn) falling there too; the servoed robot, not the plan, decides it (README, limitations).
+    3.46 s on an AMD EPYC with the same code, its neighbours (the change 0.1-0.2 s earlier or
+    later) falling there too; the servoed robot, not the plan, decides it (README, limitations).
     """
     _, _, summary = run_lipm(
         "locomotion.kind=preview",
