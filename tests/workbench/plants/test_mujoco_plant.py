@@ -19,6 +19,7 @@ from workbench.config import load_config  # noqa: E402
 from workbench.errors import ConfigError  # noqa: E402
 from workbench.loop import TRACE_COLUMNS, build_stages, initial_stance, simulate  # noqa: E402
 from workbench.metrics import summarize  # noqa: E402
+from workbench.paths import resolve_config  # noqa: E402
 from workbench.plants.mujoco_plant import MujocoParams, mjcf_from_urdf  # noqa: E402
 
 STAND = ["plant.kind=mujoco", "scenario.duration=2", "scenario.goals=[{t=0,x=0,y=0,yaw=0}]"]
@@ -187,3 +188,14 @@ def test_herdt_mpc_stands_at_its_goal_without_drifting():
     middle_x = 0.5 * (last[col["left_x"]] + last[col["right_x"]]) + 0.5 * (sole.x_min + sole.x_max)
     middle_y = 0.5 * (last[col["left_y"]] + last[col["right_y"]])
     assert math.hypot(last[col["com_x"]] - middle_x, last[col["com_y"]] - middle_y) < 0.005
+
+
+@needs_example_robot_data
+def test_g1_walks_paper_a_under_its_profile():
+    """G1 on mujoco takes mujoco-g1 (its servo and a stiffer contact) and reaches paper_a without
+    a fall (under mighty's servo and MuJoCo's contact it fell at the first or second step)."""
+    config = load_config(resolve_config("paper_a"), ["plant.kind=mujoco", "robot.kind=g1"])
+    assert config.profile == "mujoco-g1" and config.plant.params.position_gain == 10000.0
+    summary = summarize(simulate(config), config)
+    assert summary["outcome"] == "reached", summary["outcome_reason"]
+    assert summary["stats"]["max_trunk_tilt_deg"] < 10.0
