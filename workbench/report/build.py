@@ -47,6 +47,7 @@ def _env_table(env: dict | None, title: str) -> tables.Table:
         ("date", str(env.get("date"))),
         ("host", str(env.get("host"))),
         ("CPU", f"{env.get('cpu')} ({env.get('cores')} cores)"),
+        ("BLAS (numpy)", str(env.get("blas", "not recorded"))),
         ("load average (1, 5, 15 min)", ", ".join(str(x) for x in env.get("load_average", []))),
         ("platform", str(env.get("platform"))),
         ("Python", str(env.get("python"))),

@@ -65,8 +65,30 @@ def source_commit() -> str:
     return head.stdout.strip() + ("+" if dirty.stdout.strip() else "")
 
 
+def blas() -> str:
+    """numpy's BLAS and the kernels it chose for this CPU (``OPENBLAS_CORETYPE`` when set).
+
+    Outcomes at marginal points depend on the kernels (README, limitations): runs compared
+    point by point across machines should use the same ones.
+    """
+    try:
+        import numpy  # noqa: F401  (threadpoolctl reports the libraries loaded)
+        from threadpoolctl import threadpool_info
+    except ImportError:
+        return "unknown (threadpoolctl not installed)"
+    libraries = [
+        i for i in threadpool_info() if i.get("user_api") == "blas" and "numpy" in i.get("filepath", "")
+    ]
+    if not libraries:
+        return "unknown"
+    info = libraries[0]
+    text = f"{info.get('internal_api')} {info.get('version')}, {info.get('architecture')} kernels"
+    forced = os.environ.get("OPENBLAS_CORETYPE")
+    return text + (f" (OPENBLAS_CORETYPE={forced})" if forced else "")
+
+
 def environment() -> dict[str, Any]:
-    """Workbench version and commit, date, host, CPU, load, Python and library versions."""
+    """Workbench version and commit, date, host, CPU, BLAS kernels, load, Python and library versions."""
     try:
         load = [round(x, 2) for x in os.getloadavg()]
     except OSError:
@@ -78,6 +100,7 @@ def environment() -> dict[str, Any]:
         "host": socket.gethostname(),
         "cpu": cpu_model(),
         "cores": os.cpu_count(),
+        "blas": blas(),
         "load_average": load,
         "platform": platform.platform(),
         "python": sys.version.split()[0],

@@ -1,0 +1,28 @@
+"""Tests of the recorded environment: the BLAS kernels a run's numerics depend on."""
+
+from __future__ import annotations
+
+import os
+import platform
+import subprocess
+import sys
+
+import pytest
+
+from workbench.suites.environment import environment
+
+
+def test_the_environment_names_numpys_blas_and_its_kernels():
+    """The record names numpy's BLAS, its version and the kernels it took for this CPU."""
+    blas = environment()["blas"]
+    assert "kernels" in blas and "unknown" not in blas, blas
+
+
+@pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64"), reason="x86-64 OpenBLAS kernel names")
+def test_forced_kernels_are_the_ones_recorded():
+    """With OPENBLAS_CORETYPE set (to compare outcomes across machines point by point), the record
+    shows the kernels OpenBLAS took, which are the forced ones, and that they were forced."""
+    code = "from workbench.suites.environment import blas; print(blas())"
+    env = {**os.environ, "OPENBLAS_CORETYPE": "Nehalem"}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert "Nehalem kernels (OPENBLAS_CORETYPE=Nehalem)" in out.stdout, out.stdout
