@@ -1,15 +1,59 @@
-"""Shared fixtures: the bundled robot and small helpers to run the lipm plant."""
+"""Shared fixtures: the bundled robot and small helpers to run the lipm plant.
+
+The tests run on the same numerical kernels on every x86-64 machine with AVX2: OpenBLAS's
+Haswell kernels and numpy's loops without AVX-512, set here before anything imports numpy.
+A test of a servoed walk asserts an outcome at one point, and some points are marginal: the
+kernels OpenBLAS picks for the CPU change the round-off, which a walk near its limit turns
+into another outcome (README, limitations: preview's change-step-3 on pybullet reached on a
+Xeon and fell on an AMD EPYC; herdt-mpc's walk to 0.8 m falls under two kernels of four).
+"""
 
 from __future__ import annotations
 
-import importlib.metadata
+import os
+import platform
 
-import pytest
+PINNED_BLAS_KERNELS = "Haswell"
+# numpy's dispatched loops left out (the AVX-512 ones; unknown to a machine without them, ignored)
+NUMPY_WITHOUT = " ".join(
+    (
+        "AVX512F",
+        "AVX512CD",
+        "AVX512_KNL",
+        "AVX512_KNM",
+        "AVX512_SKX",
+        "AVX512_CLX",
+        "AVX512_CNL",
+        "AVX512_ICL",
+        "AVX512_SPR",
+    )
+)
 
-from robots import get_robot
-from workbench.config import load_config
-from workbench.loop import simulate
-from workbench.metrics import summarize
+
+def _pin_numerical_kernels() -> None:
+    """Pin OpenBLAS's kernels and numpy's SIMD loops (x86-64 with AVX2 and FMA only)."""
+    if platform.machine() not in ("x86_64", "AMD64"):
+        return
+    try:
+        with open("/proc/cpuinfo") as f:
+            flags = next((line for line in f if line.startswith("flags")), "").split()
+    except OSError:
+        return
+    if "avx2" in flags and "fma" in flags:
+        os.environ["OPENBLAS_CORETYPE"] = PINNED_BLAS_KERNELS
+        os.environ["NPY_DISABLE_CPU_FEATURES"] = NUMPY_WITHOUT
+
+
+_pin_numerical_kernels()
+
+import importlib.metadata  # noqa: E402
+
+import pytest  # noqa: E402
+
+from robots import get_robot  # noqa: E402
+from workbench.config import load_config  # noqa: E402
+from workbench.loop import simulate  # noqa: E402
+from workbench.metrics import summarize  # noqa: E402
 
 
 def _has_example_robot_data() -> bool:

@@ -26,3 +26,13 @@ def test_forced_kernels_are_the_ones_recorded():
     env = {**os.environ, "OPENBLAS_CORETYPE": "Nehalem"}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     assert "Nehalem kernels (OPENBLAS_CORETYPE=Nehalem)" in out.stdout, out.stdout
+
+
+def test_the_tests_run_on_the_pinned_kernels():
+    """tests/conftest.py pins OpenBLAS's kernels before numpy loads (on x86-64 with AVX2): numpy's
+    BLAS reports them, whatever the machine's own choice or the caller's OPENBLAS_CORETYPE."""
+    from tests.conftest import PINNED_BLAS_KERNELS
+
+    if os.environ.get("OPENBLAS_CORETYPE") != PINNED_BLAS_KERNELS:
+        pytest.skip("no AVX2 and FMA: the machine's own kernels")
+    assert f"{PINNED_BLAS_KERNELS} kernels" in environment()["blas"]
