@@ -94,7 +94,7 @@ def mujoco_response(robot, joint: str, step: float, kp: float, kv: float, dt: fl
     """The joint's angle [rad] over the window after its target steps, in MuJoCo."""
     import mujoco
 
-    from workbench.plants.mujoco_plant import mjcf_from_urdf
+    from workbench.plants.mujoco_plant import mjcf_from_urdf, root_body
 
     params = dataclasses.replace(plant_params(robot, "mujoco"), dt=dt, position_gain=kp, velocity_gain=kv)
     model = mujoco.MjModel.from_xml_string(mjcf_from_urdf(robot, params, fixed_base=True))
@@ -108,8 +108,7 @@ def mujoco_response(robot, joint: str, step: float, kp: float, kv: float, dt: fl
     target[k] += step
     data.ctrl[0 : 2 * n : 2] = target
     data.ctrl[1 : 2 * n : 2] = 0.0
-    base = next(b for b in range(1, model.nbody) if model.body_parentid[b] == 0)  # the root link
-    model.body_pos[base] = (0.0, 0.0, 1.0)
+    model.body_pos[root_body(model)] = (0.0, 0.0, 1.0)
     mujoco.mj_forward(model, data)
     out = []
     for _ in range(int(round(WINDOW / dt))):

@@ -5,7 +5,8 @@ Haswell kernels and numpy's loops without AVX-512, set here before anything impo
 A test of a servoed walk asserts an outcome at one point, and some points are marginal: the
 kernels OpenBLAS picks for the CPU change the round-off, which a walk near its limit turns
 into another outcome (README, limitations: preview's change-step-3 on pybullet reached on a
-Xeon and fell on an AMD EPYC; herdt-mpc's walk to 0.8 m falls under two kernels of four).
+Xeon and fell on an AMD EPYC; herdt-mpc's forward walk to 0.6-0.9 m falls in 4 of 16
+kernel and goal variations).
 """
 
 from __future__ import annotations

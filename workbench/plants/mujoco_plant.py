@@ -148,6 +148,11 @@ def mjcf_from_urdf(robot: RobotDescription, params: MujocoParams, fixed_base: bo
     return ET.tostring(root, encoding="unicode")
 
 
+def root_body(model: Any) -> int:
+    """The body of the URDF's root link in a model from :func:`mjcf_from_urdf` (the world's child)."""
+    return next(b for b in range(1, model.nbody) if model.body_parentid[b] == 0)
+
+
 @PLANTS.register("mujoco")
 class MujocoPlant(Plant):
     """The robot's URDF in MuJoCo: position-servoed joints, measured COM, CoP and contacts."""
@@ -173,7 +178,7 @@ class MujocoPlant(Plant):
         # the floating base (the URDF's root link, the free joint's body): the robot's COM is its
         # subtree's, pushes act on it; the trunk frame's body, for the fall criteria (on mighty
         # the same body; on G1 a massless frame fixed on the pelvis, its own subtree)
-        self._base = next(b for b in range(1, model.nbody) if model.body_parentid[b] == 0)
+        self._base = root_body(model)
         names = {model.body(b).name for b in range(model.nbody)}
         self._trunk = model.body(robot.trunk_frame).id if robot.trunk_frame in names else self._base
         self._floor = model.geom("floor").id
@@ -335,22 +340,12 @@ class MujocoPlant(Plant):
         ``2 (condim - 1)`` pyramid-edge forces, in the order MuJoCo sums them; in an elliptic
         cone its first row. Every geom has the same ``condim`` (:func:`mjcf_from_urdf`); a
         contact without constraint rows (``efc_address < 0``) carries none. Plain floats: on a
-        handful of contacts, fewer calls than one per contact or numpy's indexing.
+        handful of contacts, fewer calls than one ``mj_contactForce`` per contact or numpy's indexing.
         """
         forces = self.data.efc_force.tolist()
         edges = self._pyramid_edges
-        normals = []
-        for a in contact.efc_address.tolist():
-            if a < 0:
-                normals.append(0.0)
-            elif edges == 4:
-                normals.append(forces[a] + forces[a + 1] + forces[a + 2] + forces[a + 3])
-            else:
-                fn = forces[a]
-                for k in range(1, edges):
-                    fn += forces[a + k]
-                normals.append(fn)
-        return normals
+        # sum() adds from 0 in order, as MuJoCo does: the same float, not a close one
+        return [0.0 if a < 0 else sum(forces[a : a + edges]) for a in contact.efc_address.tolist()]
 
     def _observe(self, contacts: tuple) -> Observation:
         """The observation of the state after the step, its kinematics computed (``mj_step1``).
