@@ -150,13 +150,19 @@ def _loop(config, plant, locomotion, stabilizer, ik, progress) -> RunResult:
         locomotion.reset(obs)
         stabilizer.reset(obs)
         ik.reset(obs)
-    # what the stages built stays for the run: out of the garbage collector's scans, whose
-    # full passes over it would otherwise land in a cycle's timing
+    # no cyclic garbage collection during the cycles (as timeit does): its passes, over
+    # what the stages built and over the growing trace, would land in the timing of
+    # whichever cycle set them off. The stages make no reference cycles (tested), so
+    # reference counting frees what a cycle drops; what the stages built stays frozen.
     gc.collect()
     gc.freeze()
+    collecting = gc.isenabled()
+    gc.disable()
     try:
         return _cycles(config, plant, locomotion, stabilizer, ik, progress, obs)
     finally:
+        if collecting:
+            gc.enable()
         gc.unfreeze()
 
 

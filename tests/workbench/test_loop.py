@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import importlib.util
 import math
 
 import numpy as np
 import pytest
 
-from tests.conftest import goals_toml, run_lipm
+from controllers.registry import STABILIZERS
+from controllers.stacks import locomotion_names
+from tests.conftest import goals_toml, needs_example_robot_data, run_lipm
 from workbench.paths import resolve_config
 
 
@@ -169,3 +172,53 @@ def test_a_late_change_misses_the_capture_point_target():
         "scenario.duration=8", goals_toml((0, 0.25, 0.0, 0.0), (2.32, 0.25, -0.25, -90.0))
     )
     assert summary["touchdown_cp_error_max_m"] > 0.02
+
+
+needs_mujoco = pytest.mark.skipif(
+    importlib.util.find_spec("mujoco") is None, reason="the mujoco extra is not installed"
+)
+
+
+def _cyclic_garbage_of_the_cycles(monkeypatch, overrides: list[str]) -> tuple[int, bool]:
+    """Objects in reference cycles the run's cycles left behind, and whether the collector ran then."""
+    import gc
+
+    import workbench.loop as loop
+    from workbench.config import load_config
+
+    found = []
+    cycles = loop._cycles
+
+    def counted(*args, **kwargs):
+        result = cycles(*args, **kwargs)
+        found.append((gc.collect(), gc.isenabled()))
+        return result
+
+    monkeypatch.setattr(loop, "_cycles", counted)
+    enabled = gc.isenabled()
+    loop.simulate(load_config(resolve_config("paper_b"), ["scenario.duration=4", *overrides]))
+    assert gc.isenabled() == enabled  # the collector is back as it was
+    return found[0]
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        *[["plant.kind=lipm", f"locomotion.kind={kind}"] for kind in locomotion_names()],
+        *[["plant.kind=lipm", f"stabilizer.kind={kind}"] for kind in STABILIZERS.names()],
+        ["plant.kind=lipm", "locomotion.kind=herdt-mpc", "locomotion.replan_period=0.001"],
+        ["plant.kind=pybullet"],
+        ["plant.kind=pybullet", "locomotion.kind=herdt-mpc", "ik.kind=lm"],
+        pytest.param(["plant.kind=mujoco", "locomotion.kind=placo-walk"], marks=needs_mujoco),
+        pytest.param(
+            ["plant.kind=lipm", "robot.kind=g1", "locomotion.kind=preview"], marks=needs_example_robot_data
+        ),
+    ],
+    ids=lambda o: ",".join(x.split("=")[1] for x in o),
+)
+def test_the_cycles_run_without_the_collector_and_leave_no_cyclic_garbage(monkeypatch, overrides):
+    """The cycles run with the cyclic collector off, so no stage may make reference cycles:
+    what a cycle drops must be freed by reference counting, or memory would grow with the run."""
+    garbage, collecting = _cyclic_garbage_of_the_cycles(monkeypatch, overrides)
+    assert not collecting
+    assert garbage == 0

@@ -57,6 +57,7 @@ kept as ``tests/controllers/mpc/reference_qp.py``; the tests pin this one agains
 from __future__ import annotations
 
 import math
+import weakref
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -180,12 +181,16 @@ def _plan_columns(
 
 
 class _Pattern:
-    """The support pattern of a plan, hashable: equal patterns have equal pattern terms."""
+    """The support pattern of a plan, hashable: equal patterns have equal pattern terms.
 
-    __slots__ = ("_hash", "key", "plan")
+    It refers to its plan weakly: a plan holds its pattern, and a strong reference back
+    would make every plan a reference cycle, garbage only the cyclic collector frees.
+    """
+
+    __slots__ = ("_hash", "_plan", "key")
 
     def __init__(self, plan: SupportPlan) -> None:
-        self.plan = plan  # the first plan of this pattern (what the terms are computed from)
+        self._plan = weakref.ref(plan)
         centre = plan.centre
         centred = ()  # the samples whose reference is overridden
         if centre.count(None) != len(centre):
@@ -200,6 +205,14 @@ class _Pattern:
             centred,
         )
         self._hash = hash(self.key)
+
+    @property
+    def plan(self) -> SupportPlan:
+        """The plan this pattern was made from (what its terms are computed from, while it lives)."""
+        plan = self._plan()
+        if plan is None:
+            raise ReferenceError("the plan of this support pattern no longer exists")
+        return plan
 
     def __hash__(self) -> int:
         return self._hash
