@@ -83,6 +83,7 @@ class Stepping:
         self.t_liftoff = 0.0  # [s]
         self.t_touchdown: float | None = None  # [s]
         self.nominal_liftoff = 0.0  # from when a lift-off counts as waited [s]
+        self.urgent = False  # a capture step: it lifts off once the capture point is over the support sole
         self.target: Pose2 | None = None  # the footstep stage's target (measured world)
         self.target_ik: Pose2 | None = None  # the target commanded (the IK's world)
         self.time_left: float | None = None  # time to touchdown at the start of the last cycle [s]
@@ -120,6 +121,24 @@ class Stepping:
         """Whether (x, y) lies ``margin`` inside the support foot's placed sole."""
         return in_sole(self.placed[self.foot.other], self.full_sole, x, y, margin)
 
+    def _support_lateral(self, x: float, y: float) -> tuple[float, float, float]:
+        """The support foot's placed yaw's cosine and sine, and (x, y)'s lateral coordinate in its frame."""
+        support = self.placed[self.foot.other]
+        c, s = math.cos(support.yaw), math.sin(support.yaw)
+        return c, s, -s * (x - support.x) + c * (y - support.y)
+
+    def over_support_sole(self, x: float, y: float, margin: float = 0.0) -> bool:
+        """Whether (x, y) lies across the support foot's placed sole ``margin`` inside its sides
+        (anywhere along it): the lateral half of :meth:`in_support_sole`."""
+        ly = self._support_lateral(x, y)[2]
+        return self.full_sole.y_min + margin <= ly <= self.full_sole.y_max - margin
+
+    def onto_support_centre_line(self, x: float, y: float) -> tuple[float, float]:
+        """(x, y) moved sideways (in the support foot's frame) onto its sole's centre line."""
+        c, s, ly = self._support_lateral(x, y)
+        shift = self.sole_centre_local[1] - ly
+        return x - s * shift, y + c * shift
+
     def saturate(self, x: float, y: float, keep_inside: bool = True) -> tuple[float, float]:
         """The ZMP saturated into the support polygon: the support sole in a swing, else both soles.
 
@@ -140,13 +159,16 @@ class Stepping:
 
     # -- the phase machine ---------------------------------------------------------------
 
-    def begin(self, foot: Foot, t: float, t_touchdown: float, nominal_liftoff: float) -> None:
-        """A step of ``foot`` is due from ``t``, landing at ``t_touchdown``."""
+    def begin(
+        self, foot: Foot, t: float, t_touchdown: float, nominal_liftoff: float, urgent: bool = False
+    ) -> None:
+        """A step of ``foot`` is due from ``t``, landing at ``t_touchdown`` (``urgent``: a capture step)."""
         self.mode = DOUBLE
         self.foot = foot
         self.t_start = t
         self.t_touchdown = t_touchdown
         self.nominal_liftoff = nominal_liftoff
+        self.urgent = urgent
 
     def stand(self) -> None:
         """No step due."""
@@ -154,6 +176,7 @@ class Stepping:
         self.foot = None
         self.t_touchdown = None
         self.target = self.target_ik = None
+        self.urgent = False
 
     def aim(self, obs: Observation, target: Pose2) -> None:
         """Aim the step at ``target`` (measured world), commanded relative to the support foot."""
@@ -187,6 +210,7 @@ class Stepping:
         self.worlds.clear_support()
         self.touchdowns += 1
         self.mode = STAND
+        self.urgent = False
         self.foot = None
         self.t_touchdown = None
         self.time_left = None
@@ -328,17 +352,20 @@ class SteppingComStage(ComStage):
     def schedule(self, obs: Observation, plan: FootstepPlan, t: float) -> None:
         """Start, switch, withdraw or re-aim the step from ``plan`` (through :attr:`stepping`).
 
-        Default: a step the plan asks for lands ``step_time`` after it became due (its nominal
-        lift-off half-way); before lift-off the plan may switch feet or withdraw the step; the
-        target follows the plan every cycle.
+        Default: a step the plan asks for lands ``step_time`` after it became due (the plan's
+        own ``step_time`` when it gives one; its nominal lift-off half-way); before lift-off the
+        plan may switch feet or withdraw the step; the target follows the plan every cycle.
         """
-        s, T = self.stepping, self.params.step_time
+        s = self.stepping
+        T = self.params.step_time if plan.step_time is None else plan.step_time
         if s.mode != SWING:
             if plan.swing is None:
                 s.stand()
                 return
-            if s.mode == STAND:
-                s.begin(plan.swing, t, t + T, t + 0.5 * T)
+            if s.mode == STAND or (
+                plan.step_time is not None and not s.urgent
+            ):  # a capture step replaces a due one
+                s.begin(plan.swing, t, t + T, t + 0.5 * T, urgent=plan.step_time is not None)
             else:
                 s.foot = plan.swing
         s.aim(obs, plan.T_world_target if plan.T_world_target is not None else s.target)
@@ -388,8 +415,13 @@ class SteppingComStage(ComStage):
         z = self.law(obs, com, t)
         if s.mode == DOUBLE and self.may_lift_off(t):
             forced = s.liftoff_overdue(t, p.max_liftoff_wait)
-            zl = self.liftoff_zmp(obs, com, t)
-            if forced or s.in_support_sole(zl[0], zl[1], p.liftoff_margin):
+            if s.urgent:  # a capture step: once single support holds the capture point sideways
+                xi = com.capture_point(self.zeta)
+                ready = s.over_support_sole(xi[0], xi[1], p.liftoff_margin)
+            else:
+                zl = self.liftoff_zmp(obs, com, t)
+                ready = s.in_support_sole(zl[0], zl[1], p.liftoff_margin)
+            if forced or ready:
                 s.lift_off(t, forced)
                 self.on_liftoff(t)
             else:

@@ -199,6 +199,9 @@ class FootstepPlan:
     T_world_target: Pose2 | None  # target footstep of the swing foot
     s: float = 0.0  # rail parameter of the target (virtual rails), 1 at the goal
     standing: bool = False  # the goal is reached
+    # [s] a capture step: it starts now, lands this soon and lifts off once the capture point is
+    # over the support sole; None: a step of the COM stage's own timing
+    step_time: float | None = None
 
     @property
     def support(self) -> Foot | None:

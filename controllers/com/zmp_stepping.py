@@ -60,6 +60,13 @@ class ZmpSteppingParams(SteppingParams):
     standing_gain: float = param(
         2.0, "-", "gain k of the standing regulator x_Z = x_d + k (xi - x_d)", gt=1.0
     )
+    capture_shift_gain: float = param(
+        5.0,
+        "-",
+        "a capture step before lift-off: gain k of x_Z = x_d + k (xi - x_d) with x_d the capture "
+        "point moved sideways onto the support sole's centre line",
+        gt=1.0,
+    )
 
     def __post_init__(self) -> None:
         if not self.min_swing_time < self.step_time:
@@ -107,8 +114,12 @@ class ZmpStepping(SteppingComStage):
             if plan.swing is None:
                 s.stand()
                 return
-            if s.mode == STAND:
-                s.begin(plan.swing, t, t + p.step_time, t + p.step_time - p.min_swing_time)
+            if s.mode == STAND or (
+                plan.step_time is not None and not s.urgent
+            ):  # a capture step replaces a due one
+                urgent = plan.step_time is not None  # a capture step (FootstepPlan.step_time)
+                T = plan.step_time if urgent else p.step_time
+                s.begin(plan.swing, t, t + T, t + T - p.min_swing_time, urgent)
             else:
                 s.foot = plan.swing  # the plan may switch feet before lift-off
         target = plan.T_world_target if plan.T_world_target is not None else s.target
@@ -140,6 +151,13 @@ class ZmpStepping(SteppingComStage):
             mx, my = s.stance_centre()
             mx, my = mx - dx, my - dy
             return mx + k * (xi_x - mx) + dx, my + k * (xi_y - my) + dy
+        if s.mode == DOUBLE and s.urgent:
+            # a capture step (FootstepPlan.step_time) before lift-off: carry the capture point
+            # sideways over the support sole, fast, for the single support to hold it
+            xi_x, xi_y = com.capture_point(self.zeta)
+            mx, my = s.onto_support_centre_line(xi_x, xi_y)
+            k = self.params.capture_shift_gain
+            return mx + k * (xi_x - mx), my + k * (xi_y - my)
         if s.mode == DOUBLE and s.t_touchdown - t <= self.params.min_swing_time + 1e-9:
             # postponed: pinned at min_swing_time, the law has its fixed point where z = xi,
             # outside the lift-off zone for long steps; regulate xi to xi* = P + e (S - P)

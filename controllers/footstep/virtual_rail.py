@@ -64,6 +64,22 @@ box ignores. The stack ``rail-zmp-adaptive`` also freezes the target 20 ms befor
 (``freeze_time``), where the swing reach is +-0.7 mm and the collapsing box would only chase
 the last millimetres of the capture point's tracking error. The measurements behind these
 choices are in ``docs/design/time-aware-region.md``.
+
+Capture step (``capture_step``, not in the paper). A robot standing at its goal is given no
+step by the rails, and a step they give lands ``step_time`` later; a capture point out of the
+hull of both soles (shrunk by ``capture_margin``), after a push, would topple it meanwhile:
+no ZMP in the support polygon brings it back. Standing at the goal or just after a capture
+step (or in the double support of a step the rails began from there) with the capture point
+out, the stage asks instead for a step of
+``capture_step_time`` from now to touchdown, lifting off as soon as the support sole holds
+the capture point sideways: with ``T`` that time and the ZMP held at the support sole's centre ``P``, the
+capture point reaches ``P + a (xi - P)``, ``a = exp(zeta T)``, at touchdown; the step's target
+puts its sole centre there, projected into the allowable region (so the legs never cross),
+with the support foot's yaw. Of the two feet the one whose target the region moves least
+swings. The target follows the capture point every cycle (a push may still be on); the ZMP law
+(11) carries the capture point onto it (or as near as the support sole allows: a target the
+region cut short leaves the capture point beyond it, and the next standing cycle steps
+again). After touchdown the rails take over: back to the goal.
 """
 
 from __future__ import annotations
@@ -74,7 +90,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.base import FootstepStage
-from controllers.geometry import halfplanes, is_convex_ccw, project
+from controllers.geometry import contains, halfplanes, is_convex_ccw, project, shrunk_sole, support_polygon
 from controllers.params import ParameterError, param
 from controllers.registry import FOOTSTEP_STAGES
 from controllers.swing import reach_interval
@@ -177,6 +193,18 @@ class VirtualRailParams:
         "the swing target stops moving this long before touchdown (0: re-evaluated to the end)",
         ge=0.0,
     )
+    capture_step: bool = param(
+        False,
+        "-",
+        "standing, step when the capture point leaves the soles' hull (a push), to where it goes",
+    )
+    capture_step_time: float = param(0.35, "s", "a capture step's time from its start to touchdown", gt=0.0)
+    capture_margin: float = param(
+        0.01,
+        "m",
+        "a capture step is due once the capture point leaves both soles' hull shrunk by this",
+        ge=0.0,
+    )
 
 
 class StepRegion:
@@ -265,6 +293,17 @@ class VirtualRail(FootstepStage):
         self._goal: Pose2 | None = None  # goal of the last plan() call, for predict()
         self._predictions: dict[tuple, FootstepPlan] = {}
         self.evaluations = 0  # cold evaluations (cache misses)
+        if params.capture_step:
+            self._capture_sole = shrunk_sole(robot.sole, params.capture_margin, "capture_margin")
+        self._capture: FootstepPlan | None = None  # the capture step under way
+        self._capture_due = False  # the COM stage has taken it (a touchdown time is set)
+        self._capture_time: float | None = None  # the time to touchdown when it was asked for
+        self._stood = (
+            False  # the rails stood at the goal (or a capture step landed) when no step was last due
+        )
+        self._captured = False  # a capture step has just landed
+        self._was_standing = False  # the last cycle stood at the goal
+        self.capture_steps = 0
 
     def reset(self, obs: Observation) -> None:
         self._anchor = [obs.T_world_left, obs.T_world_right]
@@ -274,11 +313,19 @@ class VirtualRail(FootstepStage):
         self._predictions = {}
         self.evaluations = 0
         self.constrained = 0
+        self._capture = None
+        self._capture_due = False
+        self._stood = False
+        self._captured = False
+        self._was_standing = False
+        self.capture_steps = 0
 
     def stats(self) -> dict:
         stats = {"footstep_evaluations": self.evaluations}
         if self.params.time_aware:
             stats["footstep_time_aware_corrections"] = self.constrained
+        if self.params.capture_step:
+            stats["capture_steps"] = self.capture_steps
         return stats
 
     # -- rails --------------------------------------------------------------------------
@@ -442,11 +489,24 @@ class VirtualRail(FootstepStage):
         """Only the time-aware region reads the COM stage's capture point and swing state."""
         return self.params.time_aware
 
+    def _capture_point(self, obs: Observation) -> tuple[float, float]:
+        """The measured capture point: a push shows there first (a COM stage's own state may lag it)."""
+        zeta = self._zeta
+        return (
+            obs.p_world_com[0] + obs.v_world_com[0] / zeta,
+            obs.p_world_com[1] + obs.v_world_com[1] / zeta,
+        )
+
     def plan(self, obs: Observation, goal: Pose2, view: SteppingView) -> FootstepPlan:
         swing_latched, time_to_touchdown = view.swing_latched, view.time_to_touchdown
         self._update_anchors(obs, swing_latched)
         self._goal = goal
         left, right = self._anchor
+        was_standing, self._was_standing = self._was_standing, False
+        if self._capture is not None:
+            capture = self._capture_under_way(obs, view)
+            if capture is not None:
+                return capture
         frozen = self._frozen
         if (
             frozen is not None
@@ -485,7 +545,68 @@ class VirtualRail(FootstepStage):
                 plan = self.decide(goal, left, right, swing, capture=(xi, remaining), reach=reach)
         if swing_latched is not None:
             self._frozen = plan
+        elif self.params.capture_step:
+            if time_to_touchdown is None:  # no step due: standing at the goal, or about to step
+                self._stood = plan.swing is None or self._captured or was_standing
+                self._captured = False
+                self._was_standing = plan.swing is None
+            if self._stood:  # standing, or the step it started from standing not lifted off yet
+                return self._capture_if_needed(obs, view, left, right, plan)
         return plan
+
+    # -- capture step ---------------------------------------------------------------------
+
+    def _capture_if_needed(
+        self, obs: Observation, view: SteppingView, left: Pose2, right: Pose2, plan: FootstepPlan
+    ) -> FootstepPlan:
+        """Both feet down: a capture step when the capture point is outside the soles' hull, else ``plan``."""
+        xi = self._capture_point(obs)
+        if contains(support_polygon(left, right, self._capture_sole), xi[0], xi[1]):
+            return plan
+        remaining = self.params.capture_step_time
+        options = []
+        for foot, support in ((Foot.LEFT, right), (Foot.RIGHT, left)):
+            target, moved = self.capture_target(support, foot, xi, remaining)
+            options.append((moved, foot, target))
+        _, foot, target = min(options, key=lambda o: o[0])
+        self._capture = FootstepPlan(foot, target, 0.0, step_time=remaining)
+        self._capture_due = False  # the next cycle's time to touchdown is the capture step's
+        self._capture_time = view.time_to_touchdown  # a step of the rails' that was due, or None
+        self.capture_steps += 1
+        return self._capture
+
+    def _capture_under_way(self, obs: Observation, view: SteppingView) -> FootstepPlan | None:
+        """The capture step's plan this cycle (re-aimed every cycle), or None once it has landed."""
+        capture = self._capture
+        if view.time_to_touchdown is None:
+            if self._capture_due:  # landed (or withdrawn): the rails take over
+                self._capture = None
+                self._captured = True  # the next step may be a capture step too
+                return None
+            return capture  # not yet taken by the COM stage
+        if not self._capture_due and view.time_to_touchdown == self._capture_time:
+            return capture  # the rails' step still due: the COM stage has not taken it yet
+        self._capture_due = True
+        foot = capture.swing
+        support = self._anchor[foot.other]
+        remaining = max(view.time_to_touchdown - self.dt, 0.0)
+        target, _ = self.capture_target(support, foot, self._capture_point(obs), remaining)
+        self._capture = FootstepPlan(foot, target, 0.0)
+        return self._capture
+
+    def capture_target(
+        self, support: Pose2, swing: Foot, xi: tuple[float, float], remaining: float
+    ) -> tuple[Pose2, float]:
+        """Where ``swing`` steps to catch the capture point ``xi`` in ``remaining`` [s], and how far
+        the region moved that pose [m] (module docstring, "Capture step")."""
+        a = math.exp(self._zeta * remaining)
+        ccx, ccy = self._centre
+        c, s = math.cos(support.yaw), math.sin(support.yaw)
+        px, py = support.x + c * ccx - s * ccy, support.y + s * ccx + c * ccy
+        cx, cy = px + a * (xi[0] - px), py + a * (xi[1] - py)
+        pose = Pose2(cx - (c * ccx - s * ccy), cy - (s * ccx + c * ccy), support.yaw)
+        target = self._into_region(support, swing, pose)
+        return target, math.hypot(target.x - pose.x, target.y - pose.y)
 
     # -- time-aware region ------------------------------------------------------------------
 

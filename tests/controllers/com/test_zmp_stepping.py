@@ -225,3 +225,60 @@ def test_liftoff_is_forced_when_the_capture_point_cannot_be_moved(mighty):
     assert t_liftoff == pytest.approx(expected, abs=2 * dt)
     assert stage.stats()["liftoffs_forced"] == 1 and stage.stats()["touchdowns_postponed"] > 100
     assert command.phase.support is Foot.LEFT
+
+
+def _capture_run(mighty, plan_of, cycles=1500):
+    """ZmpStepping on lipm from the canonical stance, the plan of each cycle from ``plan_of(k)``;
+    per cycle (t, the capture point's lateral offset from the right sole's axis, the mode after the
+    cycle, the command), up to the first touchdown."""
+    dt, w = 0.001, mighty.rail_half_width
+    plant = LipmPlant(LipmParams(), mighty, dt)
+    obs = plant.reset(Pose2(0.0, w, 0.0), Pose2(0.0, -w, 0.0))
+    stage = ZmpStepping(ZmpSteppingParams(), mighty, dt)
+    stage.reset(obs)
+    log = []
+    zeta = mighty.zeta
+    for k in range(cycles):
+        command = stage.step(obs, plan_of(k))
+        log.append((obs.t, obs.p_world_com[1] + obs.v_world_com[1] / zeta + w, stage.stepping.mode, command))
+        obs = plant.step(command, None)
+        if command.touchdown:
+            break
+    return stage, log
+
+
+def test_a_capture_step_lifts_off_once_the_capture_point_is_over_the_support_sole(mighty):
+    """A capture step (the plan's step_time) lifts off in the first cycle whose capture point lies
+    across the support sole, long before a regular step's ZMP would have got there, and lands
+    step_time after it began (its swing at least min_swing_time)."""
+    from controllers.stepping import SWING
+
+    target = Pose2(0.06, mighty.rail_half_width, 0.0)
+    p = ZmpSteppingParams()
+
+    def plan_of(k):
+        return FootstepPlan(Foot.LEFT, target, 0.0, step_time=0.35 if k == 0 else None)
+
+    stage, log = _capture_run(mighty, plan_of)
+    first = next(i for i, entry in enumerate(log) if entry[2] == SWING)
+    y_min, y_max = mighty.sole.y_min + p.liftoff_margin, mighty.sole.y_max - p.liftoff_margin
+    assert all(not (y_min <= lateral <= y_max) for _, lateral, _, _ in log[:first])
+    assert y_min <= log[first][1] <= y_max  # the capture point the lift-off test read
+    assert log[first][0] < 0.1
+    touchdown = log[-1]
+    assert touchdown[3].touchdown
+    assert touchdown[0] + 0.001 == pytest.approx(max(0.35, log[first][0] + p.min_swing_time), abs=2e-3)
+
+
+def test_a_capture_step_replaces_a_step_due(mighty):
+    """A capture step asked for while a regular step is due (not lifted off) begins at once: it
+    lands step_time after it was asked for, not at the regular step's touchdown."""
+    target = Pose2(0.06, mighty.rail_half_width, 0.0)
+
+    def plan_of(k):
+        return FootstepPlan(Foot.LEFT, target, 0.0, step_time=0.35 if k == 20 else None)
+
+    stage, log = _capture_run(mighty, plan_of)
+    assert log[-1][3].touchdown
+    assert log[-1][0] < 0.02 + 0.35 + 0.31  # a regular step lands at 0.8 s
+    assert log[-1][0] + 0.001 >= 0.02 + 0.35 - 1e-9

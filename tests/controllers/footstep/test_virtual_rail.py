@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -13,6 +14,7 @@ from controllers.geometry import polygons_overlap, sole_polygon
 from controllers.params import ParameterError, build_params
 from controllers.types import Foot, Pose2, SteppingView, wrap_angle
 from tests.conftest import goals_toml, run_lipm
+from workbench.paths import resolve_config
 
 
 @pytest.fixture()
@@ -319,3 +321,163 @@ def test_time_aware_region_keeps_the_swing_foot_within_its_acceleration_bound():
     bound = VirtualRailParams().swing_max_acceleration
     assert _peak_swing_acceleration("rail-zmp-adaptive", 2.28) <= bound * 1.001
     assert _peak_swing_acceleration("rail-zmp", 2.28) > 2.0 * bound
+
+
+# -- capture step
+
+
+def _standing(mighty, cp_x: float, cp_y: float, t: float = 1.0):
+    """Standing in the canonical stance at the origin, the COM over the origin moving so that its
+    capture point ``p + v / zeta`` is at (cp_x, cp_y)."""
+    from controllers.types import Observation
+
+    left, right = stance(mighty)
+    zeta = mighty.zeta
+    v = (cp_x * zeta, cp_y * zeta, 0.0)
+    return Observation(t, (0.0, 0.0, mighty.com_height), v, left, right, 0.0, 0.0, True, True)
+
+
+def _capture_rail(mighty, **kwargs) -> VirtualRail:
+    return VirtualRail(VirtualRailParams(capture_step=True, **kwargs), mighty, 0.001)
+
+
+def test_a_capture_step_is_due_once_the_capture_point_leaves_the_soles(mighty):
+    """At the goal, no step while the capture point is inside both soles' hull shrunk by
+    capture_margin; once it is out (the front edge: x_max - margin), a step of capture_step_time
+    towards it, within the region."""
+    goal = Pose2(0.0, 0.0, 0.0)
+    rail = _capture_rail(mighty)
+    edge = mighty.sole.x_max - VirtualRailParams().capture_margin
+    inside = _standing(mighty, edge - 0.002, 0.0)
+    rail.reset(inside)
+    assert rail.plan(inside, goal, SteppingView()).swing is None
+    out = _standing(mighty, edge + 0.002, 0.0)
+    plan = rail.plan(out, goal, SteppingView())
+    assert plan.swing is not None
+    assert plan.step_time == VirtualRailParams().capture_step_time
+    support = out.foot(plan.swing.other)
+    assert rail.region.admits(support, plan.T_world_target, plan.swing)
+    assert plan.T_world_target.x > 0.05  # ahead, where the capture point goes
+    assert rail.stats()["capture_steps"] == 1
+    # off (the default): the rails alone, which stand at the goal
+    off = VirtualRail(VirtualRailParams(), mighty, 0.001)
+    off.reset(out)
+    assert off.plan(out, goal, SteppingView()).swing is None
+
+
+@pytest.mark.parametrize("direction", [0.0, 45.0, 135.0, 180.0, -45.0, -135.0])
+def test_a_capture_step_lands_towards_the_capture_point_without_crossing(mighty, direction):
+    """Whichever the direction of the push, the capture step is allowable (the legs never cross)
+    and lands on the capture point's side of the stance, along the push."""
+    rail = _capture_rail(mighty)
+    c, s = math.cos(math.radians(direction)), math.sin(math.radians(direction))
+    obs = _standing(mighty, 0.12 * c, 0.12 * s)
+    rail.reset(obs)
+    plan = rail.plan(obs, Pose2(0.0, 0.0, 0.0), SteppingView())
+    assert plan.swing is not None
+    support = obs.foot(plan.swing.other)
+    assert rail.region.admits(support, plan.T_world_target, plan.swing)
+    moved = (plan.T_world_target.x - obs.foot(plan.swing).x, plan.T_world_target.y - obs.foot(plan.swing).y)
+    assert moved[0] * c + moved[1] * s > 0.01
+
+
+def test_the_capture_target_is_where_the_capture_point_goes(mighty):
+    """Within the region, the target's sole centre is P + a (xi - P), a = exp(zeta T), P the
+    support sole's centre: where the capture point is at touchdown with the ZMP held at P."""
+    rail = _capture_rail(mighty)
+    left, right = stance(mighty)
+    T = 0.05
+    a = math.exp(mighty.zeta * T)
+    centre = (0.5 * (mighty.sole.x_min + mighty.sole.x_max), 0.5 * (mighty.sole.y_min + mighty.sole.y_max))
+    p = right.compose(*centre)
+    landing = Pose2(0.03, left.y, 0.0).compose(*centre)  # a step 3 cm ahead of the canonical stance
+    xi = (p.x + (landing.x - p.x) / a, p.y + (landing.y - p.y) / a)
+    target, moved = rail.capture_target(right, Foot.LEFT, xi, T)
+    assert moved == pytest.approx(0.0, abs=1e-12)
+    assert target.x == pytest.approx(0.03) and target.y == pytest.approx(left.y) and target.yaw == 0.0
+
+
+def test_a_capture_step_is_re_aimed_until_it_lands(mighty):
+    """While the step is under way the target follows the capture point; after touchdown the
+    rails decide again."""
+    goal = Pose2(0.0, 0.0, 0.0)
+    rail = _capture_rail(mighty)
+    out = _standing(mighty, 0.07, 0.0)
+    rail.reset(out)
+    first = rail.plan(out, goal, SteppingView())
+    further = _standing(mighty, 0.072, 0.0, t=1.001)
+    # the COM stage took the step (a touchdown time); the capture point moved on: re-aimed
+    due = rail.plan(further, goal, SteppingView(None, 0.349))
+    assert due.swing is first.swing and due.step_time is None
+    in_air = rail.plan(further, goal, SteppingView(first.swing, 0.02))
+    assert in_air.swing is first.swing
+    assert in_air.T_world_target != due.T_world_target  # a shorter time to go: a nearer target
+    # landed: no step due any more, the capture point back inside, the rails stand at the goal
+    back = _standing(mighty, 0.0, 0.0, t=1.4)
+    assert rail.plan(back, goal, SteppingView()).swing is None
+    assert rail.stats()["capture_steps"] == 1
+
+
+def test_no_capture_step_while_walking(mighty):
+    """Walking (the rails give a step), a capture point out of the soles' hull is the ordinary
+    double support's: the rails' step, in it too."""
+    rail = _capture_rail(mighty)
+    obs = _standing(mighty, 0.12, 0.0)
+    rail.reset(obs)
+    goal = Pose2(0.5, 0.0, 0.0)
+    for view in (SteppingView(), SteppingView(None, 0.7)):
+        plan = rail.plan(obs, goal, view)
+        assert plan.swing is not None and plan.step_time is None
+    assert rail.stats()["capture_steps"] == 0
+
+
+def test_a_step_begun_from_standing_gives_way_to_a_capture_step(mighty):
+    """Standing at the goal, a push that moves a foot makes the rails step; in that step's double
+    support, with the capture point out of the soles' hull, a capture step replaces it."""
+    from controllers.types import Observation
+
+    goal = Pose2(0.0, 0.0, 0.0)
+    rail = _capture_rail(mighty)
+    obs = _standing(mighty, 0.0, 0.0)
+    rail.reset(obs)
+    assert rail.plan(obs, goal, SteppingView()).swing is None
+    left, right = stance(mighty)
+    zeta = mighty.zeta
+    slipped = Pose2(left.x - 0.01, left.y, 0.0)  # the push slid the left foot back 1 cm
+
+    def pushed(cp_x: float, t: float) -> Observation:
+        v = (cp_x * zeta, 0.0, 0.0)
+        return Observation(t, (0.0, 0.0, mighty.com_height), v, slipped, right, 0.0, 0.0, True, True)
+
+    regular = rail.plan(pushed(0.03, 1.0), goal, SteppingView())
+    assert regular.swing is not None and regular.step_time is None
+    capture = rail.plan(pushed(0.07, 1.001), goal, SteppingView(None, 0.799))
+    assert capture.step_time == VirtualRailParams().capture_step_time
+    assert capture.T_world_target.x > 0.05
+
+
+@pytest.mark.parametrize(("direction", "impulse"), [(0.0, 1.8), (45.0, 2.4), (135.0, 2.4)])
+def test_a_capture_step_saves_a_pushed_standing_robot(direction, impulse):
+    """Standing at its goal on lipm, pushed out of its soles' hull: with capture steps it steps and
+    walks back to the goal; the rails alone leave it standing still until it falls."""
+    jx, jy = impulse * math.cos(math.radians(direction)), impulse * math.sin(math.radians(direction))
+    common = (
+        "scenario.duration=6",
+        goals_toml((0.0, 0.0, 0.0, 0.0)),
+        f"scenario.pushes=[{{t=1.0,impulse=[{jx:.6f},{jy:.6f}],duration=0.1}}]",
+    )
+    _, _, without = run_lipm(*common)
+    assert without["fell"] and without["steps"] == 0
+    _, _, captured = run_lipm(*common, "locomotion.virtual-rail.capture_step=true")
+    assert not captured["fell"]
+    assert captured["goal_reached"]
+    assert captured["stats"]["capture_steps"] >= 1
+
+
+@pytest.mark.parametrize("name", ["paper_b", "paper_c"])
+def test_capture_steps_leave_the_papers_experiments_as_they_are(name):
+    """No push, no capture step: the paper's experiments run bit for bit as without them."""
+    _, plain, _ = run_lipm(path=resolve_config(name))
+    _, captured, summary = run_lipm("locomotion.virtual-rail.capture_step=true", path=resolve_config(name))
+    assert summary["stats"]["capture_steps"] == 0
+    np.testing.assert_array_equal(plain.trace, captured.trace)
