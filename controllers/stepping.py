@@ -357,15 +357,14 @@ class SteppingComStage(ComStage):
         plan may switch feet or withdraw the step; the target follows the plan every cycle.
         """
         s = self.stepping
-        T = self.params.step_time if plan.step_time is None else plan.step_time
+        urgent = plan.step_time is not None  # a capture step
+        T = plan.step_time if urgent else self.params.step_time
         if s.mode != SWING:
             if plan.swing is None:
                 s.stand()
                 return
-            if s.mode == STAND or (
-                plan.step_time is not None and not s.urgent
-            ):  # a capture step replaces a due one
-                s.begin(plan.swing, t, t + T, t + 0.5 * T, urgent=plan.step_time is not None)
+            if s.mode == STAND or (urgent and not s.urgent):  # it begins now, in place of a step due
+                s.begin(plan.swing, t, t + T, t + 0.5 * T, urgent)
             else:
                 s.foot = plan.swing
         s.aim(obs, plan.T_world_target if plan.T_world_target is not None else s.target)

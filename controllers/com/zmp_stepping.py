@@ -114,10 +114,8 @@ class ZmpStepping(SteppingComStage):
             if plan.swing is None:
                 s.stand()
                 return
-            if s.mode == STAND or (
-                plan.step_time is not None and not s.urgent
-            ):  # a capture step replaces a due one
-                urgent = plan.step_time is not None  # a capture step (FootstepPlan.step_time)
+            urgent = plan.step_time is not None  # a capture step (FootstepPlan.step_time)
+            if s.mode == STAND or (urgent and not s.urgent):  # it begins now, in place of a step due
                 T = plan.step_time if urgent else p.step_time
                 s.begin(plan.swing, t, t + T, t + T - p.min_swing_time, urgent)
             else:

@@ -69,17 +69,18 @@ Capture step (``capture_step``, not in the paper). A robot standing at its goal 
 step by the rails, and a step they give lands ``step_time`` later; a capture point out of the
 hull of both soles (shrunk by ``capture_margin``), after a push, would topple it meanwhile:
 no ZMP in the support polygon brings it back. Standing at the goal or just after a capture
-step (or in the double support of a step the rails began from there) with the capture point
-out, the stage asks instead for a step of
-``capture_step_time`` from now to touchdown, lifting off as soon as the support sole holds
-the capture point sideways: with ``T`` that time and the ZMP held at the support sole's centre ``P``, the
-capture point reaches ``P + a (xi - P)``, ``a = exp(zeta T)``, at touchdown; the step's target
-puts its sole centre there, projected into the allowable region (so the legs never cross),
-with the support foot's yaw. Of the two feet the one whose target the region moves least
-swings. The target follows the capture point every cycle (a push may still be on); the ZMP law
-(11) carries the capture point onto it (or as near as the support sole allows: a target the
-region cut short leaves the capture point beyond it, and the next standing cycle steps
-again). After touchdown the rails take over: back to the goal.
+step (or in the double support of a step the rails began from there) with the measured
+capture point out, the stage asks instead for a step of ``capture_step_time`` from now to
+touchdown, lifting off as soon as the support sole holds the capture point sideways. With
+``T`` that time and the ZMP held at the support sole's centre ``P``, the capture point
+reaches ``P + a (xi - P)``, ``a = exp(zeta T)``, at touchdown; the step's target puts its sole
+centre there, projected into the allowable region (so the legs never cross), with the
+support foot's yaw. Of the two feet the one whose target the region moves least swings. The
+target follows the capture point every cycle (a push may still be on); the ZMP law (11)
+carries the capture point onto it, or as near as the support sole allows: a target the
+region cut short leaves the capture point beyond it, and the next step is a capture step
+again. Then the rails take over: back to the goal. Not while walking, where the capture
+point crosses that line in ordinary double supports (``docs/design/capture-step.md``).
 """
 
 from __future__ import annotations
@@ -298,9 +299,8 @@ class VirtualRail(FootstepStage):
         self._capture: FootstepPlan | None = None  # the capture step under way
         self._capture_due = False  # the COM stage has taken it (a touchdown time is set)
         self._capture_time: float | None = None  # the time to touchdown when it was asked for
-        self._stood = (
-            False  # the rails stood at the goal (or a capture step landed) when no step was last due
-        )
+        # when no step was last due: the rails stood at the goal, or a capture step had landed
+        self._stood = False
         self._captured = False  # a capture step has just landed
         self._was_standing = False  # the last cycle stood at the goal
         self.capture_steps = 0
