@@ -301,7 +301,6 @@ class VirtualRail(FootstepStage):
         self._capture_time: float | None = None  # the time to touchdown when it was asked for
         # when no step was last due: the rails stood at the goal, or a capture step had landed
         self._stood = False
-        self._captured = False  # a capture step has just landed
         self._was_standing = False  # the last cycle stood at the goal
         self.capture_steps = 0
 
@@ -316,7 +315,6 @@ class VirtualRail(FootstepStage):
         self._capture = None
         self._capture_due = False
         self._stood = False
-        self._captured = False
         self._was_standing = False
         self.capture_steps = 0
 
@@ -507,6 +505,7 @@ class VirtualRail(FootstepStage):
             capture = self._capture_under_way(obs, view)
             if capture is not None:
                 return capture
+            was_standing = True  # a capture step has just landed: the next step may be one too
         frozen = self._frozen
         if (
             frozen is not None
@@ -526,11 +525,7 @@ class VirtualRail(FootstepStage):
         if self.params.time_aware and time_to_touchdown is not None and swing_latched is not None:
             xi = view.capture_point
             if xi is None:  # no COM stage state: the measured capture point
-                zeta = self._zeta
-                xi = (
-                    obs.p_world_com[0] + obs.v_world_com[0] / zeta,
-                    obs.p_world_com[1] + obs.v_world_com[1] / zeta,
-                )
+                xi = self._capture_point(obs)
             stance = (left, right)
             swing = plan.swing
             # the COM stage's time is the last cycle's: from now on, one cycle less
@@ -547,8 +542,7 @@ class VirtualRail(FootstepStage):
             self._frozen = plan
         elif self.params.capture_step:
             if time_to_touchdown is None:  # no step due: standing at the goal, or about to step
-                self._stood = plan.swing is None or self._captured or was_standing
-                self._captured = False
+                self._stood = plan.swing is None or was_standing
                 self._was_standing = plan.swing is None
             if self._stood:  # standing, or the step it started from standing not lifted off yet
                 return self._capture_if_needed(obs, view, left, right, plan)
@@ -581,7 +575,6 @@ class VirtualRail(FootstepStage):
         if view.time_to_touchdown is None:
             if self._capture_due:  # landed (or withdrawn): the rails take over
                 self._capture = None
-                self._captured = True  # the next step may be a capture step too
                 return None
             return capture  # not yet taken by the COM stage
         if not self._capture_due and view.time_to_touchdown == self._capture_time:
