@@ -6,7 +6,8 @@ indices and deeper keys (``scenario.goals[1].t``, ``scenario.goals[1]``), or a d
 
 - a list: ``[0.1, 0.2]`` (each level labelled by its value);
 - a range: ``{ from = 1.6, to = 3.2, step = 0.02 }`` (both ends included, values rounded
-  to 9 decimals so that ids do not depend on floating-point noise);
+  to 9 decimals so that ids do not depend on floating-point noise; integers when ``from``,
+  ``to`` and ``step`` all are: ``{ from = 0, to = 99, step = 1 }``, seeds);
 - named levels: ``{ right-90 = { x = 0.25, y = -0.25, yaw = -90 }, backwards = {...} }``
   (a table whose keys are not exactly ``from``, ``to``, ``step``).
 """
@@ -77,7 +78,10 @@ def parse_levels(path: str, spec: Any) -> Axis:
             count = int(math.floor((stop - start) / step + 1e-9)) + 1
             if count > MAX_RANGE_LEVELS:
                 raise ConfigError(f"{where}: {count} levels, more than {MAX_RANGE_LEVELS}")
-            values = [round(start + i * step, 9) for i in range(count)]
+            if all(isinstance(spec[k], int) and not isinstance(spec[k], bool) for k in RANGE_KEYS):
+                values = [spec["from"] + i * spec["step"] for i in range(count)]
+            else:
+                values = [round(start + i * step, 9) for i in range(count)]
             return Axis(path, tuple(Level(_label(v), v) for v in values))
         if not spec:
             raise ConfigError(f"{where}: empty table of levels")

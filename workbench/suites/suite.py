@@ -30,7 +30,7 @@ from workbench.errors import ConfigError
 from workbench.paths import resolve_config, suite_files
 from workbench.plants import PLANTS
 from workbench.scenario import scenario_to_dict
-from workbench.suites.derived import apply_derived, check_derived, is_derived
+from workbench.suites.derived import DERIVED, apply_derived, check_derived, is_derived
 from workbench.suites.grid import Axis, parse_levels, path_depth, product, set_path, split_path
 
 SUITE_KEYS = {
@@ -283,7 +283,7 @@ def _check_path(path: str) -> None:
     if parts[0] not in SECTIONS or len(parts) < 2:
         raise ConfigError(
             f"grid.{path}: expected section.key (section one of {', '.join(SECTIONS)})"
-            " or a derived key push.*"
+            f" or a derived key ({', '.join(f'{group}.*' for group in DERIVED)})"
         )
 
 

@@ -15,6 +15,7 @@ from controllers.params import ParameterError, build_params
 from controllers.types import Foot, Pose2, SteppingView, wrap_angle
 from tests.conftest import goals_toml, run_lipm
 from workbench.paths import resolve_config
+from workbench.suites.derived import random_goals
 
 
 @pytest.fixture()
@@ -237,6 +238,18 @@ def test_adaptive_stack_survives_late_goal_change():
     )
     assert not summary["fell"] and summary["goal_reached"]
     assert summary["stats"]["footstep_time_aware_corrections"] > 0
+
+
+@pytest.mark.parametrize("seed", [4, 8, 10])
+def test_adaptive_stack_reaches_random_goal_sequences_that_fell_the_papers(seed):
+    """Three random goals at random times (suite goal-random's seeds): rail-zmp falls, -adaptive reaches."""
+    goals = goals_toml(*((g["t"], g["x"], g["y"], g["yaw"]) for g in random_goals(seed)))
+    common = ("scenario.duration=20", "scenario.stop_when_settled=0.5", goals)
+    _, _, papers = run_lipm(*common, "locomotion.kind=rail-zmp")
+    _, _, adaptive = run_lipm(*common, "locomotion.kind=rail-zmp-adaptive")
+    assert papers["fell"] and papers["fall_reason"] == "capture_point_unrecoverable"
+    assert not adaptive["fell"] and adaptive["goal_reached"]
+    assert adaptive["touchdown_cp_outside_max_m"] < 1e-3
 
 
 def test_time_aware_is_off_in_the_papers_stack(mighty):

@@ -14,6 +14,15 @@ def test_range_includes_both_ends_without_float_noise():
     assert values[0] == 1.6 and values[-1] == 3.2 and values[5] == 1.7
 
 
+def test_integer_range_gives_integer_levels():
+    """A range of integers (seeds) has integer levels and labels; a float in it gives floats."""
+    axis = parse_levels("goals.seed", {"from": 0, "to": 9, "step": 3})
+    assert [(lv.label, lv.value) for lv in axis.levels] == [("0", 0), ("3", 3), ("6", 6), ("9", 9)]
+    assert all(type(lv.value) is int for lv in axis.levels)
+    mixed = parse_levels("goals.seed", {"from": 0, "to": 2, "step": 1.0})
+    assert [lv.value for lv in mixed.levels] == [0.0, 1.0, 2.0] and type(mixed.levels[0].value) is float
+
+
 def test_named_levels_keep_their_names():
     """A table of named levels labels each level by its name."""
     axis = parse_levels("scenario.goals[1]", {"left": {"x": 1}, "right": {"x": 2}})

@@ -103,6 +103,7 @@ def test_the_published_suites_are_the_bundled_ones_on_coarser_grids():
     the same grid or a coarser one."""
     assert {p.stem for p in PUBLISHED} == {
         "goal-change",
+        "goal-random",
         "push",
         "responsiveness",
         "timing",
