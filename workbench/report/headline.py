@@ -7,6 +7,8 @@ each with its ``results.csv`` or ``results.csv.gz``), stacks and plants in regis
 - success on ``goal-change`` (the suite's criterion: the last goal reached);
 - the ``spread`` goals reached, and how many of its runs fell (goals in every direction and
   heading, given standing or during a step);
+- the random goal sequences reached, and how many fell (``goal-random``: three goals at
+  random times);
 - the largest push survived by direction (``push``: the largest impulse survived at every
   phase, with every smaller one; forward, left, backward, right);
 - the reaction delay after a goal change (``responsiveness``: median delay of the footstep
@@ -73,6 +75,7 @@ def headline_rows(root: Path) -> list[tuple[str, ...]]:
     paper = suites.get("paper")
     goal = suites.get("goal-change")
     spread = suites.get("spread")
+    random_goals = suites.get("goal-random")
     push = suites.get("push")
     envelope = push_envelope(push, "push.magnitude", "push.direction", "push.t") if push is not None else {}
     resp = suites.get("responsiveness")
@@ -84,8 +87,9 @@ def headline_rows(root: Path) -> list[tuple[str, ...]]:
         cells.append(f"{sum(bool(r.get('success')) for r in runs)}/{len(runs)}" if runs else "-")
         group = _rows_of(goal, stack, plant)
         cells.append(_fmt_rate(group) if group else "-")
-        group = _rows_of(spread, stack, plant)
-        cells.append(_fmt_falls(group) if group else "-")
+        for suite in (spread, random_goals):
+            group = _rows_of(suite, stack, plant)
+            cells.append(_fmt_falls(group) if group else "-")
         env = envelope.get((stack, plant))
         cells.append(" / ".join(f"{env[d]:.1f}" if d in env else "-" for d, _ in DIRECTIONS) if env else "-")
         delays = [d for r in _rows_of(resp, stack, plant) if (d := r.get("target_delay_s")) is not None]
@@ -105,10 +109,10 @@ def headline_markdown(root: Path) -> str:
     """The headline table in Markdown (what sits between the README's markers)."""
     header = (
         "| stack | plant | paper A, B, C | goal-change success | spread reached "
-        "| largest push survived [N s] forward / left / back / right "
+        "| random goals reached | largest push survived [N s] forward / left / back / right "
         "| reaction delay (median) | compute per cycle / rail-zmp |"
     )
-    lines = [header, "|---|---|---|---|---|---|---|---|"]
+    lines = [header, "|" + "---|" * header.count(" | ") + "---|"]
     lines += ["| " + " | ".join(row) + " |" for row in headline_rows(root)]
     return "\n".join(lines)
 

@@ -38,13 +38,14 @@ def test_update_rewrites_only_the_block(tmp_path):
     assert not update_readme(readme, tmp_path / "results")  # unchanged the second time
 
 
-def test_the_spread_column_counts_the_goals_reached_and_the_falls(tmp_path):
-    """A ``spread`` suite gives per stack and plant the goals reached out of the runs, and the falls."""
+@pytest.mark.parametrize(("suite", "column"), [("spread", 4), ("goal-random", 5)])
+def test_the_spread_and_random_goal_columns_count_the_goals_reached_and_the_falls(tmp_path, suite, column):
+    """``spread`` and ``goal-random`` give per stack and plant the runs reached out of all, and the falls."""
     import csv
 
     from workbench.suites.results import COLUMNS, RESULTS_NAME
 
-    folder = tmp_path / "results" / "spread"
+    folder = tmp_path / "results" / suite
     folder.mkdir(parents=True)
     outcomes = {"rail-zmp": ["reached", "reached", "reached"], "preview": ["reached", "fell", "walked"]}
     with open(folder / RESULTS_NAME, "w", newline="") as f:
@@ -53,11 +54,12 @@ def test_the_spread_column_counts_the_goals_reached_and_the_falls(tmp_path):
         for stack, runs in outcomes.items():
             for i, outcome in enumerate(runs):
                 writer.writerow({
-                    "run_id": f"{stack}-{i}", "suite": "spread", "stack": stack, "plant": "pybullet",
-                    "robot": "mighty", "scenario": "spread", "seed": 0, "params": f'{{"goal": {i}}}',
+                    "run_id": f"{stack}-{i}", "suite": suite, "stack": stack, "plant": "pybullet",
+                    "robot": "mighty", "scenario": suite, "seed": 0, "params": f'{{"goal": {i}}}',
                     "outcome": outcome, "success": int(outcome == "reached"), "fell": int(outcome == "fell"),
                 })  # fmt: skip
     rows = {row[0]: row for row in headline_rows(tmp_path / "results")}
-    assert rows["rail-zmp"][4] == "3/3, 0 fell"
-    assert rows["preview"][4] == "1/3, 1 fell"
+    assert rows["rail-zmp"][column] == "3/3, 0 fell"
+    assert rows["preview"][column] == "1/3, 1 fell"
     assert rows["rail-zmp"][3] == "-"  # no goal-change suite published
+    assert rows["rail-zmp"][9 - column] == "-"  # nor the other of the two
