@@ -64,8 +64,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     from workbench.metrics import summarize
     from workbench.outputs import fresh_run_dir, write_run
 
-    path = resolve_config(args.config if args.config is not None else DEFAULT_SCENARIO)
-    config = load_config(path, args.set or [])
+    if args.results is not None or args.run_id is not None:
+        config = _config_of_results_run(args)
+    else:
+        path = resolve_config(args.config if args.config is not None else DEFAULT_SCENARIO)
+        config = load_config(path, args.set or [])
     out = Path(args.out) if args.out else fresh_run_dir(Path("runs"), config.scenario.name)
     result = simulate(config)
     summary = summarize(result, config)
@@ -101,6 +104,31 @@ def cmd_run(args: argparse.Namespace) -> int:
     else:
         _print_summary(summary, out)
     return 0
+
+
+def _config_of_results_run(args: argparse.Namespace):
+    """The configuration of the results folder's run ``--run-id`` (a prefix will do), ``--set`` on top."""
+    import copy
+
+    from workbench.config import apply_override, build_config
+    from workbench.suites.replay import find_run
+
+    if args.results is None or args.run_id is None:
+        raise ConfigError("--results DIR and --run-id ID go together (a run of a results folder)")
+    if args.config is not None:
+        raise ConfigError(f"{args.config}: give a configuration or --results/--run-id, not both")
+    spec, row = find_run(Path(args.results), args.run_id)
+    tables = copy.deepcopy(spec.tables)
+    for assignment in args.set or []:
+        apply_override(tables, assignment)
+    params = ", ".join(f"{k}={v}" for k, v in spec.params)
+    print(
+        f"run {spec.run_id} of suite {spec.suite}: {spec.stack} on {spec.plant}, {spec.scenario}"
+        + (f" ({params})" if params else "")
+        + f"; in the results: {row.get('outcome')}"
+        + (f" (with {len(args.set)} --set on top)" if args.set else "")
+    )
+    return build_config(tables, source=f"{args.results}:{spec.run_id}")
 
 
 def cmd_list(args: argparse.Namespace) -> int:
@@ -271,6 +299,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--video", action="store_true", help="also run.mp4 (or run.webp without ffmpeg): the run animated"
+    )
+    run.add_argument(
+        "--results",
+        metavar="DIR",
+        help="with --run-id: simulate again a run of this results folder (workbench bench --out)",
+    )
+    run.add_argument(
+        "--run-id", metavar="ID", help="the run's id in DIR/results.csv (its first column; a prefix will do)"
     )
     run.set_defaults(func=cmd_run)
     lst = sub.add_parser("list", help="registered stages, robots and scenario files")

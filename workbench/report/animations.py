@@ -10,55 +10,31 @@ A suite's ``[report]`` table asks for them with ``animations``:
   poses, :attr:`~workbench.plants.Plant.records_poses`).
 
 A run is rebuilt from the suite file and the ``--set`` overrides that the last bench session
-recorded (``sessions.jsonl``), so it is the same run, simulated again with its poses kept and
-rendered by :func:`workbench.report.video.render_video` (``workbench report DIR --animations``).
+recorded (:mod:`workbench.suites.replay`), so it is the same run, simulated again with its
+poses kept and rendered by :func:`workbench.report.video.render_video` (``workbench report DIR
+--animations``).
 An animation already in the report folder is kept, not rendered again, and a report built
 without the option shows the ones there.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from workbench.errors import ConfigError
-from workbench.paths import benchmarks_dir
 from workbench.report.data import ResultsData, SuiteData
 from workbench.report.render import Figure
-from workbench.suites.suite import RunSpec, expand, load_suite
+from workbench.suites.replay import expand_recorded
+from workbench.suites.suite import RunSpec
 
 SUFFIXES = (".mp4", ".webp")
 
 
-def _overrides(command: Sequence[str]) -> list[str]:
-    """The ``--set`` values of a recorded command line."""
-    out = []
-    for i, word in enumerate(command):
-        if word == "--set" and i + 1 < len(command):
-            out.append(command[i + 1])
-        elif word.startswith("--set="):
-            out.append(word.removeprefix("--set="))
-    return out
-
-
-def _suite_file(record: Mapping[str, Any], name: str) -> Path:
-    """The suite file a record came from: its recorded path, else a bundled one of that name."""
-    source = Path(str(record.get("source", "")))
-    for path in (source, benchmarks_dir() / "suites" / "published" / source.name,
-                 benchmarks_dir() / "suites" / f"{name}.toml"):  # fmt: skip
-        if path.is_file():
-            return path
-    raise ConfigError(f"suite {name}: its suite file {source} is not here, nor a bundled {name}.toml")
-
-
 def run_specs(data: ResultsData, suite: SuiteData) -> dict[str, RunSpec]:
     """The runs of ``suite`` by id, expanded again as its last bench session did."""
-    sessions = [s for s in data.sessions if s.get("suite") == suite.name]
-    overrides = _overrides(sessions[-1].get("command", [])) if sessions else []
-    path = _suite_file(suite.record, suite.name)
-    expansion = expand(load_suite(path, overrides), overrides)
-    return {spec.run_id: spec for spec in expansion.runs}
+    return expand_recorded(suite.record, suite.name, data.sessions)
 
 
 def _worst_key(row: Mapping[str, Any]) -> tuple:

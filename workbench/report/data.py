@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from workbench.errors import ConfigError
-from workbench.suites.results import RESULTS_NAME, read_json, read_rows, results_file
+from workbench.suites.results import RESULTS_NAME, read_json, read_rows, read_sessions, results_file
 
 
 @dataclass(frozen=True)
@@ -97,12 +97,4 @@ def load_results(folder: Path) -> ResultsData:
         record = read_json(folder / "suites" / f"{name}.json") or {}
         suite_rows, superseded = latest_per_run([r for r in rows if r["suite"] == name])
         suites.append(SuiteData(name, record, tuple(label_iks(suite_rows)), superseded))
-    sessions = []
-    path = folder / "sessions.jsonl"
-    if path.exists():
-        for line in path.read_text().splitlines():
-            try:
-                sessions.append(json.loads(line))
-            except json.JSONDecodeError:
-                continue
-    return ResultsData(folder, tuple(suites), tuple(sessions))
+    return ResultsData(folder, tuple(suites), tuple(read_sessions(folder)))

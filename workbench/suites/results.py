@@ -245,3 +245,16 @@ def read_trace_file(folder: Path, run_id: str) -> np.ndarray | None:
 def read_json(path: Path) -> Any:
     """Read a JSON file, or None when it is missing."""
     return json.loads(Path(path).read_text()) if Path(path).exists() else None
+
+
+def read_sessions(folder: Path) -> list[dict[str, Any]]:
+    """The bench sessions recorded in ``folder/sessions.jsonl`` (a torn last line skipped)."""
+    path = Path(folder) / "sessions.jsonl"
+    sessions = []
+    if path.exists():
+        for line in path.read_text().splitlines():
+            try:
+                sessions.append(json.loads(line))
+            except json.JSONDecodeError:
+                continue
+    return sessions

@@ -5,8 +5,9 @@ from __future__ import annotations
 import pytest
 
 from workbench.errors import ConfigError
-from workbench.report.animations import _overrides, caption, choose
+from workbench.report.animations import caption, choose
 from workbench.report.data import SuiteData
+from workbench.suites.replay import recorded_overrides
 
 
 def _row(stack: str, run_id: str, **fields) -> dict:
@@ -61,7 +62,7 @@ def test_overrides_are_read_back_from_the_recorded_command():
         "--out",
         "o",
     ]
-    assert _overrides(command) == ["plant.kind=lipm", 'suite.stacks="all"']
+    assert recorded_overrides(command) == ["plant.kind=lipm", 'suite.stacks="all"']
 
 
 def test_a_chosen_run_is_simulated_again_and_embedded(tmp_path):
