@@ -22,7 +22,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -321,10 +321,20 @@ def build_config(data: Mapping[str, Any], source: str = "") -> RunConfig:
     )
 
 
-def load_config(path: str | Path | None, overrides: Sequence[str] = ()) -> RunConfig:
-    """Read a TOML file (or start empty), apply ``--set`` overrides, validate."""
+def load_config(
+    path: str | Path | None,
+    overrides: Sequence[str] = (),
+    then: Callable[[dict[str, Any]], None] | None = None,
+) -> RunConfig:
+    """Read a TOML file (or start empty), apply ``--set`` overrides, validate.
+
+    ``then``, when given, changes the tables after the overrides and before the validation
+    (the CLI applies the derived keys of :mod:`workbench.suites.derived` with it).
+    """
     data: dict[str, Any] = read_toml(Path(path)) if path is not None else {}
     data = copy.deepcopy(data)
     for assignment in overrides:
         apply_override(data, assignment)
+    if then is not None:
+        then(data)
     return build_config(data, source=str(path) if path is not None else "")

@@ -1,8 +1,9 @@
 """Derived grid keys: suite parameters that turn into configuration items.
 
-A grid or ``[suite.derived]`` key ``group.name`` whose group is listed here is not a
-configuration path: the values of a group are collected per run and converted into
-configuration items by the group's function. The groups:
+A grid key, or a ``--set`` of ``workbench run`` and ``workbench bench``, ``group.name`` whose
+group is listed here is not a configuration path: the values of a group are collected per
+run and converted into configuration items by the group's function (a ``--set`` value wins
+over a grid level of the same key). The groups:
 
 - ``push``: ``push.magnitude`` [N s], ``push.direction`` [deg, 0 = +x (forward), 90 = +y
   (left)], ``push.t`` [s] start time, ``push.duration`` [s] (default 0.1): one push appended
@@ -20,7 +21,7 @@ from __future__ import annotations
 
 import math
 import random
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from workbench.errors import ConfigError
@@ -126,6 +127,27 @@ def check_derived(path: str) -> None:
     keys, _ = DERIVED[group]
     if key not in keys:
         raise ConfigError(f"{path}: unknown key of {group}; valid: {', '.join(f'{group}.{k}' for k in keys)}")
+
+
+def split_overrides(overrides: Sequence[str]) -> tuple[list[str], dict[str, Any]]:
+    """The ``--set`` assignments of configuration paths, and the derived keys' values, checked.
+
+    Raises:
+        ConfigError: an assignment without ``=``, or an unknown key of a derived group.
+    """
+    from workbench.config import parse_value
+
+    plain: list[str] = []
+    derived: dict[str, Any] = {}
+    for assignment in overrides:
+        path, sep, text = assignment.partition("=")
+        path = path.strip()
+        if sep and is_derived(path):
+            check_derived(path)
+            derived[path] = parse_value(text.strip())
+        else:
+            plain.append(assignment)
+    return plain, derived
 
 
 def apply_derived(values: Mapping[str, Any], data: dict[str, Any]) -> None:

@@ -30,7 +30,7 @@ from workbench.errors import ConfigError
 from workbench.paths import resolve_config, suite_files
 from workbench.plants import PLANTS
 from workbench.scenario import scenario_to_dict
-from workbench.suites.derived import DERIVED, apply_derived, check_derived, is_derived
+from workbench.suites.derived import DERIVED, apply_derived, check_derived, is_derived, split_overrides
 from workbench.suites.grid import Axis, parse_levels, path_depth, product, set_path, split_path
 
 SUITE_KEYS = {
@@ -359,7 +359,9 @@ def expand(suite: Suite, overrides: Sequence[str] = ()) -> Expansion:
     Raises:
         ConfigError: a run's configuration is invalid; the message names the run.
     """
-    run_overrides = [o for o in overrides if not o.strip().startswith("suite.")]
+    run_overrides, derived_overrides = split_overrides(
+        [o for o in overrides if not o.strip().startswith("suite.")]
+    )
     stacks, plants = (
         _forced(run_overrides, "locomotion.kind", suite.stacks),
         _forced(run_overrides, "plant.kind", suite.plants),
@@ -391,7 +393,7 @@ def expand(suite: Suite, overrides: Sequence[str] = ()) -> Expansion:
                                     derived[path] = value
                                 else:
                                     set_path(data, path, copy.deepcopy(value))
-                            apply_derived(derived, data)
+                            apply_derived({**derived, **derived_overrides}, data)
                             for assignment in run_overrides:
                                 apply_override(data, assignment)
                             config = build_config(data, source=suite.source)

@@ -1,11 +1,13 @@
 """Tests of the derived grid keys: the ``goals`` group's seeded random goal sequences."""
 
+import json
 import subprocess
 import sys
 
 import pytest
 
 from tests.workbench.suites.conftest import write_suite
+from workbench.cli import main
 from workbench.errors import ConfigError
 from workbench.suites.derived import apply_derived, random_goals
 from workbench.suites.suite import expand, load_suite
@@ -70,3 +72,27 @@ def test_a_seed_axis_expands_to_one_goal_sequence_per_seed(tmp_path):
         ((_, label),) = run.params
         goals = run.tables["scenario"]["goals"]  # yaw through radians and back
         assert goals == [pytest.approx(goal, abs=1e-12) for goal in random_goals(int(label))]
+
+
+def test_run_takes_derived_keys_in_set(tmp_path, capsys):
+    """`run --set goals.seed=N` walks seed N's goals; push.* adds the push; a bad key is one line."""
+    argv = ["run", "--set", "plant.kind=lipm", "--set", "scenario.duration=0.3", "--no-plots", "--json"]
+    assert main([*argv, "--set", "goals.seed=4", "--set", "push.magnitude=1.0", "--set", "push.direction=90",
+                 "--set", "push.t=0.1", "--out", str(tmp_path / "run")]) == 0  # fmt: skip
+    scenario = json.loads((tmp_path / "run" / "summary.json").read_text())["config"]["scenario"]
+    assert scenario["goals"] == [pytest.approx(goal, abs=1e-12) for goal in random_goals(4)]
+    (push,) = scenario["pushes"]
+    assert push == {"t": 0.1, "impulse": [pytest.approx(0.0, abs=1e-12), 1.0], "duration": 0.1}
+    capsys.readouterr()
+    assert main([*argv, "--set", "goals.sed=4"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "goals.sed: unknown key of goals; valid: goals.seed" in err[0]
+
+
+def test_a_bench_set_of_a_derived_key_wins_over_the_grid(tmp_path):
+    """`--set goals.seed=5` on a suite sweeping goals.seed gives seed 5's goals to every run (one left)."""
+    suite = load_suite(write_suite(tmp_path, grid='"goals.seed" = [1, 2]'))
+    expansion = expand(suite, ["plant.kind=lipm", "goals.seed=5"])
+    (run,) = expansion.runs
+    assert expansion.duplicates == 1
+    assert run.tables["scenario"]["goals"] == [pytest.approx(goal, abs=1e-12) for goal in random_goals(5)]
