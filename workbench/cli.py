@@ -63,14 +63,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     from workbench.loop import simulate
     from workbench.metrics import summarize
     from workbench.outputs import fresh_run_dir, write_run
-    from workbench.suites.derived import apply_derived, split_overrides
+    from workbench.suites.derived import apply_overrides
 
     if args.results is not None or args.run_id is not None:
         config = _config_of_results_run(args)
     else:
         path = resolve_config(args.config if args.config is not None else DEFAULT_SCENARIO)
-        plain, derived = split_overrides(args.set or [])
-        config = load_config(path, plain, (lambda data: apply_derived(derived, data)) if derived else None)
+        config = load_config(path, then=lambda data: apply_overrides(data, args.set or []))
     out = Path(args.out) if args.out else fresh_run_dir(Path("runs"), config.scenario.name)
     result = simulate(config)
     summary = summarize(result, config)
@@ -112,8 +111,8 @@ def _config_of_results_run(args: argparse.Namespace):
     """The configuration of the results folder's run ``--run-id`` (a prefix will do), ``--set`` on top."""
     import copy
 
-    from workbench.config import apply_override, build_config
-    from workbench.suites.derived import apply_derived, split_overrides
+    from workbench.config import build_config
+    from workbench.suites.derived import apply_overrides
     from workbench.suites.replay import find_run
 
     if args.results is None or args.run_id is None:
@@ -122,10 +121,7 @@ def _config_of_results_run(args: argparse.Namespace):
         raise ConfigError(f"{args.config}: give a configuration or --results/--run-id, not both")
     spec, row = find_run(Path(args.results), args.run_id)
     tables = copy.deepcopy(spec.tables)
-    plain, derived = split_overrides(args.set or [])
-    for assignment in plain:
-        apply_override(tables, assignment)
-    apply_derived(derived, tables)
+    apply_overrides(tables, args.set or [])
     params = ", ".join(f"{k}={v}" for k, v in spec.params)
     print(
         f"run {spec.run_id} of suite {spec.suite}: {spec.stack} on {spec.plant}, {spec.scenario}"

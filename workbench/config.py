@@ -329,7 +329,7 @@ def load_config(
     """Read a TOML file (or start empty), apply ``--set`` overrides, validate.
 
     ``then``, when given, changes the tables after the overrides and before the validation
-    (the CLI applies the derived keys of :mod:`workbench.suites.derived` with it).
+    (the CLI applies its ``--set``, derived keys included, with it: :mod:`workbench.suites.derived`).
     """
     data: dict[str, Any] = read_toml(Path(path)) if path is not None else {}
     data = copy.deepcopy(data)

@@ -1,4 +1,4 @@
-"""Derived grid keys: suite parameters that turn into configuration items.
+"""Derived keys: grid and ``--set`` parameters that turn into configuration items.
 
 A grid key, or a ``--set`` of ``workbench run`` and ``workbench bench``, ``group.name`` whose
 group is listed here is not a configuration path: the values of a group are collected per
@@ -19,6 +19,7 @@ over a grid level of the same key). The groups:
 
 from __future__ import annotations
 
+import inspect
 import math
 import random
 from collections.abc import Callable, Mapping, Sequence
@@ -43,10 +44,6 @@ def _push(values: Mapping[str, Any], data: dict[str, Any]) -> None:
     }
     scenario = data.setdefault("scenario", {})
     scenario["pushes"] = [*scenario.get("pushes", []), push]
-
-
-GOAL_DEFAULTS = {"count": 3, "reach": 0.5, "yaw": 180.0, "min_interval": 0.3, "max_interval": 3.0}
-"""The ``goals`` group's defaults: goals, [m], [deg], [s], [s]."""
 
 
 def random_goals(
@@ -77,6 +74,12 @@ def random_goals(
     return goals
 
 
+GOAL_DEFAULTS = {
+    name: p.default for name, p in inspect.signature(random_goals).parameters.items() if name != "seed"
+}
+"""The ``goals`` group's keys but the seed, and their defaults (:func:`random_goals`'s)."""
+
+
 def _goals(values: Mapping[str, Any], data: dict[str, Any]) -> None:
     if "seed" not in values:
         raise ConfigError("goals.seed: missing (a random goal sequence needs goals.seed)")
@@ -102,11 +105,8 @@ def _goals(values: Mapping[str, Any], data: dict[str, Any]) -> None:
         )
     if given["yaw"] > 180.0:
         raise ConfigError(f"goals.yaw = {given['yaw']!r}: must be <= 180 (deg)")
-    goals = random_goals(
-        int(seed), int(count), float(given["reach"]), float(given["yaw"]),
-        float(given["min_interval"]), float(given["max_interval"]),
-    )  # fmt: skip
-    data.setdefault("scenario", {})["goals"] = goals
+    given = {key: (int if key == "count" else float)(value) for key, value in given.items()}
+    data.setdefault("scenario", {})["goals"] = random_goals(int(seed), **given)
 
 
 # group -> (valid keys, function applying the collected values to the tables)
@@ -148,6 +148,16 @@ def split_overrides(overrides: Sequence[str]) -> tuple[list[str], dict[str, Any]
         else:
             plain.append(assignment)
     return plain, derived
+
+
+def apply_overrides(data: dict[str, Any], overrides: Sequence[str]) -> None:
+    """Apply ``--set`` overrides to the tables ``data``: configuration paths, then derived keys."""
+    from workbench.config import apply_override
+
+    plain, derived = split_overrides(overrides)
+    for assignment in plain:
+        apply_override(data, assignment)
+    apply_derived(derived, data)
 
 
 def apply_derived(values: Mapping[str, Any], data: dict[str, Any]) -> None:
