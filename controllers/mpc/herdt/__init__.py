@@ -21,7 +21,9 @@ The stage plans in the world of the feet it put down (the IK's); while walking, 
 moved there with the support foot, from its measured to its placed pose.
 
 Modules: :mod:`~controllers.mpc.herdt.params` (the parameters, Herdt's defaults),
-:mod:`~controllers.mpc.herdt.problem` (the QP of one solve),
+:mod:`~controllers.mpc.herdt.problem` (the QP of one solve: the formulation and its build),
+:mod:`~controllers.mpc.herdt.support` (what holds the ZMP at each sample, the previewed
+footsteps), :mod:`~controllers.mpc.herdt.terms` (what the build computes once and caches),
 :mod:`~controllers.mpc.herdt.reference` (velocity and yaw references),
 :mod:`~controllers.mpc.herdt.buffers` (what is kept between cycles) and
 :mod:`~controllers.mpc.herdt.stage` (the stage). The choices made and how they were measured
@@ -29,20 +31,11 @@ are in ``docs/design/herdt-mpc.md``.
 """
 
 from controllers.mpc.herdt.params import HerdtMpcParams
-from controllers.mpc.herdt.problem import (
-    OBJECTIVE_SCALE,
-    FootRef,
-    HerdtQp,
-    SampleSupport,
-    StepPreview,
-    SupportPlan,
-    build_qp,
-    mean_velocity_map,
-    offset_map,
-    window_reference,
-)
+from controllers.mpc.herdt.problem import HerdtQp, build_qp, mean_velocity_map, window_reference
 from controllers.mpc.herdt.reference import Reference, preview_reference, saturate_body
 from controllers.mpc.herdt.stage import STAND, WALK, HerdtMpc
+from controllers.mpc.herdt.support import FootRef, SampleSupport, StepPreview, SupportPlan
+from controllers.mpc.herdt.terms import OBJECTIVE_SCALE, offset_map
 
 __all__ = [
     "OBJECTIVE_SCALE",

@@ -26,16 +26,17 @@ the terminal capture point uses ``K = [Cu, -S'_N]`` with the last sample's rows.
 ``i`` inside the region relative to the previous foot: ``A R(yaw_prev) (p_i - p_prev) <= b``
 with the region's rows mirrored for a right foot.
 
-Build (what a real-time implementation computes once, and what per solve):
+Build (what a real-time implementation computes once, in :mod:`~controllers.mpc.herdt.terms`,
+and what per solve, here):
 
-- *grid terms* (:func:`_grid_terms`, cached on the intervals, ``zeta``, the sampling period,
+- *grid terms* (:func:`grid_terms`, cached on the intervals, ``zeta``, the sampling period,
   the weights and the velocity window; the grid differs from one cycle to the next only by
   its first interval, so the stage computes them for every first interval when it is built,
   :func:`prepare_grid`): ``T, t``, ``Zu, Zs``, ``Vu, Vs``, the capture-point rows, ``H_EE``
   and the inverse of its Cholesky factor, the map from the augmented state to the residuals
   and the maps from residuals to the gradient; with ``mean`` the window's interpolation
   between sample times and which samples' windows start before now;
-- *pattern terms* (:func:`_pattern_terms`, cached on the grid terms and the support pattern
+- *pattern terms* (:func:`pattern_terms`, cached on the grid terms and the support pattern
   of a :class:`SupportPlan`: which sole holds which sample with which share, which samples a
   hull or a transfer holds, which have a reference override): ``S``, ``S'``, the whole
   scaled ``P``, its scale and the inverse ``L^-1`` of its Cholesky factor (from ``H_EE``'s
@@ -57,178 +58,24 @@ kept as ``tests/controllers/mpc/reference_qp.py``; the tests pin this one agains
 from __future__ import annotations
 
 import math
-import weakref
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 
 from controllers.geometry import halfplanes
+from controllers.mpc.herdt.support import Polygon, SampleSupport, StepPreview, SupportPlan
+from controllers.mpc.herdt.terms import (
+    grid_terms,
+    intervals_array,
+    pattern_terms,
+    reference_window,
+    window_terms,
+)
 from controllers.mpc.prediction import prediction
 from controllers.types import Foot, Pose2
 from robots import Sole
-
-Polygon = tuple[tuple[float, float], ...]
-
-# ---------------------------------------------------------------------------------------
-# The QP of one solve
-
-
-@dataclass(frozen=True)
-class FootRef:
-    """A sole in the QP: a known pose, or previewed footstep ``index`` (position unknown)."""
-
-    yaw: float  # [rad], fixed before the QP
-    pose: Pose2 | None = None  # known pose, or None for a decision variable
-    index: int = 0  # footstep number (1 = the current swing's landing) when unknown
-
-
-@dataclass(frozen=True)
-class SampleSupport:
-    """What holds the ZMP at one sample: one sole, the hull of two known soles, or a transfer.
-
-    A *transfer* sample (``previous`` set, ``double_support = "transfer"``) lies inside a
-    previewed double support: the ZMP is held by the sole interpolated between ``previous``
-    (share ``1 - share``) and ``foot`` (share ``share``), the set of the points
-    ``(1 - s) (p_prev + R_prev u) + s (p_foot + R_foot u)`` for ``u`` in the shrunk sole, a
-    subset of the hull of both soles that is linear in both positions; its centre is the ZMP
-    reference (module docstring).
-    """
-
-    foot: FootRef  # the sole (or, with a hull, the sole whose centre the ZMP is drawn to)
-    hull: Polygon | None = None  # world polygon, CCW, when both known
-    centre: tuple[float, float] | None = None  # ZMP reference override (standing: mid-soles)
-    previous: FootRef | None = None  # a transfer: the sole the ZMP leaves
-    share: float = 1.0  # [-] a transfer: how far it has moved from ``previous`` to ``foot``
-
-
-@dataclass(frozen=True, eq=False)
-class SupportPlan:
-    """What holds the ZMP at each of the N samples, one tuple entry per sample.
-
-    The same description as one :class:`SampleSupport` per sample (:meth:`samples`,
-    :meth:`from_samples`), in the form the build uses: sample ``j`` is held by sole
-    ``feet[foot[j]]``; a transfer leaves ``feet[previous[j]]`` (-1: no transfer) with
-    ``share[j]`` (1 without a transfer); ``hull[j]`` indexes ``hulls`` (-1: no hull);
-    ``centre[j]``, when not None, overrides the ZMP reference. ``variables`` (the footstep
-    numbers of the unknown soles that hold a sample, in order: the QP's footsteps),
-    ``columns`` (each sole's variable column, -1 for a known or unused one) and ``pattern``
-    (what the cached pattern terms depend on) follow.
-    """
-
-    feet: tuple[FootRef, ...]
-    foot: tuple[int, ...]
-    previous: tuple[int, ...]
-    share: tuple[float, ...]
-    hull: tuple[int, ...]
-    hulls: tuple[Polygon, ...]
-    centre: tuple[tuple[float, float] | None, ...]
-    variables: tuple[int, ...] = field(init=False)
-    columns: tuple[int, ...] = field(init=False)
-    pattern: _Pattern = field(init=False)
-
-    def __post_init__(self) -> None:
-        numbers = tuple(-1 if f.pose is not None else f.index for f in self.feet)
-        variables, columns = _plan_columns(self.foot, self.previous, numbers)
-        object.__setattr__(self, "variables", variables)
-        object.__setattr__(self, "columns", columns)
-        object.__setattr__(self, "pattern", _Pattern(self))
-
-    @classmethod
-    def from_samples(cls, supports: Sequence[SampleSupport]) -> SupportPlan:
-        """The plan of one :class:`SampleSupport` per sample."""
-        feet: dict[FootRef, int] = {}
-        hulls: dict[Polygon, int] = {}
-        foot, previous, share, hull = [], [], [], []
-        for s in supports:
-            foot.append(feet.setdefault(s.foot, len(feet)))
-            transfer = s.previous is not None
-            previous.append(feet.setdefault(s.previous, len(feet)) if transfer else -1)
-            share.append(float(s.share) if transfer else 1.0)
-            hull.append(hulls.setdefault(s.hull, len(hulls)) if s.hull is not None else -1)
-        centre = tuple(
-            None if s.centre is None else (float(s.centre[0]), float(s.centre[1])) for s in supports
-        )
-        return cls(tuple(feet), tuple(foot), tuple(previous), tuple(share), tuple(hull), tuple(hulls), centre)
-
-    def samples(self) -> tuple[SampleSupport, ...]:
-        """One :class:`SampleSupport` per sample."""
-        feet = self.feet
-        return tuple(
-            SampleSupport(
-                feet[foot],
-                hull=self.hulls[hull] if hull >= 0 else None,
-                centre=centre,
-                previous=feet[previous] if previous >= 0 else None,
-                share=share if previous >= 0 else 1.0,
-            )
-            for foot, previous, share, hull, centre in zip(
-                self.foot, self.previous, self.share, self.hull, self.centre, strict=True
-            )
-        )
-
-
-@lru_cache(maxsize=4096)
-def _plan_columns(
-    foot: tuple[int, ...], previous: tuple[int, ...], numbers: tuple[int, ...]
-) -> tuple[tuple[int, ...], tuple[int, ...]]:
-    """A plan's ``variables`` and ``columns`` from its soles' footstep numbers (-1: known) (cached)."""
-    used = set(foot) | set(previous)
-    variables = tuple(sorted({numbers[i] for i in used if i >= 0 and numbers[i] >= 0}))
-    col = {number: i for i, number in enumerate(variables)}
-    return variables, tuple(col.get(number, -1) if number >= 0 else -1 for number in numbers)
-
-
-class _Pattern:
-    """The support pattern of a plan, hashable: equal patterns have equal pattern terms.
-
-    It refers to its plan weakly: a plan holds its pattern, and a strong reference back
-    would make every plan a reference cycle, garbage only the cyclic collector frees.
-    """
-
-    __slots__ = ("_hash", "_plan", "key")
-
-    def __init__(self, plan: SupportPlan) -> None:
-        self._plan = weakref.ref(plan)
-        centre = plan.centre
-        centred = ()  # the samples whose reference is overridden
-        if centre.count(None) != len(centre):
-            centred = tuple(j for j, c in enumerate(centre) if c is not None)
-        self.key = (
-            plan.columns,
-            plan.foot,
-            plan.previous,
-            plan.share,
-            plan.hull,
-            tuple(map(len, plan.hulls)),
-            centred,
-        )
-        self._hash = hash(self.key)
-
-    @property
-    def plan(self) -> SupportPlan:
-        """The plan this pattern was made from (what its terms are computed from, while it lives)."""
-        plan = self._plan()
-        if plan is None:
-            raise ReferenceError("the plan of this support pattern no longer exists")
-        return plan
-
-    def __hash__(self) -> int:
-        return self._hash
-
-    def __eq__(self, other: object) -> bool:
-        return isinstance(other, _Pattern) and self.key == other.key
-
-
-@dataclass(frozen=True)
-class StepPreview:
-    """A previewed footstep: its number, landing foot, yaw and the foot it is relative to."""
-
-    index: int
-    foot: Foot
-    yaw: float
-    known: Pose2 | None  # frozen landing pose, or None for a decision variable
 
 
 @dataclass
@@ -285,7 +132,7 @@ class HerdtQp:
         u[0, 0] = e[0, 0] - self.c_x[2] / z2
         u[1, 0] = e[1, 0] - self.c_y[2] / z2
         u *= z2
-        u /= _intervals_array(self.intervals)
+        u /= intervals_array(self.intervals)
         return u
 
     def variables_from(self, ux: np.ndarray, uy: np.ndarray, fx: np.ndarray, fy: np.ndarray) -> np.ndarray:
@@ -298,7 +145,7 @@ class HerdtQp:
         n, m = self.n_jerk, len(fx)
         y = np.empty((2, n + m))
         e = y[:, :n]
-        np.multiply(u, _intervals_array(self.intervals), out=e)
+        np.multiply(u, intervals_array(self.intervals), out=e)
         e.cumsum(axis=1, out=e)
         e /= z2
         e[0] += self.c_x[2] / z2
@@ -346,377 +193,6 @@ class HerdtQp:
         pr = prediction(self.intervals, self.zeta)
         ux, uy, _ = self.unpack(x)
         return np.column_stack((pr.Pzs @ self.c_x + pr.Pzu @ ux, pr.Pzs @ self.c_y + pr.Pzu @ uy))
-
-
-# ---------------------------------------------------------------------------------------
-# What depends on the grid only (cached)
-
-
-@lru_cache(maxsize=512)
-def _intervals_array(intervals: tuple[float, ...]) -> np.ndarray:
-    """The intervals as a read-only array (cached)."""
-    d = np.array(intervals)
-    d.flags.writeable = False
-    return d
-
-
-@lru_cache(maxsize=256)
-def offset_map(intervals: tuple[float, ...], zeta: float) -> tuple[np.ndarray, np.ndarray]:
-    """Jerks from COM-ZMP offsets: ``U = T E + t xdd_0`` per axis (cached on the grid).
-
-    ``u_j = zeta^2 (e_j - e_{j-1}) / d_j`` with ``e_0 = xdd_0 / zeta^2`` the current offset.
-
-    Returns:
-        ``(T, t)``: the (N, N) lower-bidiagonal map and the (N,) column of ``xdd_0``.
-    """
-    d = np.asarray(intervals)
-    z2 = zeta * zeta
-    T = np.diag(z2 / d) - np.diag(z2 / d[1:], -1)
-    t = np.zeros(len(d))
-    t[0] = -1.0 / d[0]
-    T.flags.writeable = False
-    t.flags.writeable = False
-    return T, t
-
-
-@lru_cache(maxsize=512)
-def _window_starts(
-    intervals: tuple[float, ...], window: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Where the window before each sample starts: ``(i, u, past, t_past)`` (cached).
-
-    For a sample whose window starts after now, the start lies between the sample times
-    ``times[i - 1]`` and ``times[i]`` (``times`` are 0 and the sample times) at fraction ``u``;
-    ``past`` marks the others (the first ones: the starts grow with the sample times) and
-    ``t_past`` [s] <= 0 are their starts.
-    """
-    times = np.concatenate(([0.0], np.cumsum(intervals)))
-    t_back = times[1:] - window
-    past = t_back <= 1e-9
-    i = np.clip(np.searchsorted(times, t_back - 1e-9), 1, len(intervals))
-    u = np.clip((t_back - times[i - 1]) / (times[i] - times[i - 1]), 0.0, 1.0)
-    out = (i, u, past, t_back[past])
-    for array in out:
-        array.flags.writeable = False
-    return out
-
-
-def _interpolated(rows: np.ndarray, i: np.ndarray, u: np.ndarray, past: np.ndarray) -> np.ndarray:
-    """``rows`` (N + 1, K) at the window starts: linear between sample times, zero before now."""
-    out = (1.0 - u)[:, None] * rows[i - 1] + u[:, None] * rows[i]
-    out[past] = 0.0
-    return out
-
-
-@dataclass(frozen=True, eq=False)
-class _WindowTerms:
-    """The grid part of the COM's mean velocity over a window before each sample (cached).
-
-    ``V = A U + B c`` (per axis), except that the first ``len(t_past)`` samples, whose
-    windows start before now, at ``t_past``, take the COM position there from the past:
-    ``- x(t_past) / window`` more.
-    """
-
-    window: float
-    A: np.ndarray  # (N, N)
-    B: np.ndarray  # (N, 3)
-    t_past: np.ndarray  # (K,) [s] <= 0, where the windows of the first K samples start
-
-
-@lru_cache(maxsize=512)
-def _window_terms(intervals: tuple[float, ...], zeta: float, window: float) -> _WindowTerms:
-    """The window terms of ``intervals`` [s] and ``window`` [s] (cached; :func:`mean_velocity_map`)."""
-    pr = prediction(intervals, zeta)
-    i, u, past, t_past = _window_starts(intervals, window)
-    # the COM position X(t_i) = rows[i] U + S[i] c at t = 0 and at the samples
-    rows = np.vstack((np.zeros(len(intervals)), pr.Ppu))
-    S = np.vstack(((1.0, 0.0, 0.0), pr.Pps))
-    terms = _WindowTerms(
-        window=window,
-        A=(pr.Ppu - _interpolated(rows, i, u, past)) / window,
-        B=(S[1:] - _interpolated(S, i, u, past)) / window,
-        t_past=t_past,
-    )
-    terms.A.flags.writeable = False
-    terms.B.flags.writeable = False
-    return terms
-
-
-@lru_cache(maxsize=512)
-def _reference_window(intervals: tuple[float, ...], window: float) -> tuple[np.ndarray, np.ndarray]:
-    """``(R, t_past)``: the previewed reference velocity to its own window mean, the past left
-    out, (N, N), and where the first samples' windows start before now (cached)."""
-    i, u, past, t_past = _window_starts(intervals, window)
-    # the reference's displacement from now at t = 0 and at the samples: L (N + 1, N) on v_ref
-    L = np.tril(np.ones((len(intervals) + 1, len(intervals))), -1) * np.asarray(intervals)
-    R = (L[1:] - _interpolated(L, i, u, past)) / window
-    R.flags.writeable = False
-    return R, t_past
-
-
-@dataclass(frozen=True, eq=False)
-class _GridTerms:
-    """Everything of the QP fixed by the grid, ``zeta``, the period, the weights, the window.
-
-    Both axes at once, on the augmented states ``C`` (4, 2), one column ``(x, xd, xdd, o)``
-    per axis with ``o`` the CoP offset: ``Zc @ C`` are the constant terms of the CoP at the
-    samples and of the capture point at the last one (its last row, without the offset),
-    ``Vs @ C`` the velocity's (less the past term with a window). The gradient's offset part
-    per axis is ``QV (V0 - v_ref) + QZ (Z0 - r) + qj xdd_0`` (unscaled).
-    """
-
-    n: int
-    w: np.ndarray  # (N,) sample weights d / T_s
-    T: np.ndarray
-    t: np.ndarray
-    Zu: np.ndarray  # (N, N) ZMP on E
-    Zc: np.ndarray  # (N + 1, 4) CoP and last capture point on the augmented state
-    Vs: np.ndarray  # (N, 4) tracked velocity on the augmented state
-    Cu: np.ndarray  # (N,) capture point at the last sample, on E
-    H_EE: np.ndarray  # (N, N) unscaled
-    QV: np.ndarray  # (N, N) alpha Vu' W
-    QZ: np.ndarray  # (N, N) beta Zu' W
-    qj: np.ndarray  # (N,) gamma T' W t
-    beta: float
-    window: _WindowTerms | None
-    Q: np.ndarray  # (N, 2 N + 1) [QV, QZ, qj]
-    Zu_c: np.ndarray  # (N + 1, N) [Zu; Cu]: the ZMP rows' and the capture point's on E
-    residual_map: np.ndarray  # (2 N + 1, 4) [Vs; Zc without its last row; e3'], the residuals' part in C
-    H_EE_diag_max: float  # the largest diagonal entry of H_EE
-    H_EE_inverse_factor: np.ndarray | None  # L^-1 with H_EE = L L' (None: not positive definite)
-
-
-@lru_cache(maxsize=512)
-def _grid_terms(
-    intervals: tuple[float, ...],
-    zeta: float,
-    sampling_period: float,
-    weights: tuple[float, float, float],
-    window: float | None,
-) -> _GridTerms:
-    """The grid terms (cached); ``window`` [s] for the mean velocity, None for the instantaneous one."""
-    alpha, beta, gamma = weights
-    pr = prediction(intervals, zeta)
-    T, t = offset_map(intervals, zeta)
-    w = np.asarray(intervals) / sampling_period
-    e3 = np.array([0.0, 0.0, 1.0])
-    # in the offsets E: U = T E + t xdd_0, so M U + M_s c becomes (M T) E + (M_s + (M t) e3') c
-    Zu = pr.Pzu @ T
-    Zs = pr.Pzs + np.outer(pr.Pzu @ t, e3)
-    wt = None if window is None else _window_terms(intervals, zeta, window)
-    if wt is None:
-        Vu = pr.Pvu @ T
-        Vs = pr.Pvs + np.outer(pr.Pvu @ t, e3)
-    else:
-        Vu = wt.A @ T
-        Vs = wt.B + np.outer(wt.A @ t, e3)
-    cu = pr.Ppu[-1] + pr.Pvu[-1] / zeta
-    Cs = pr.Pps[-1] + pr.Pvs[-1] / zeta + float(cu @ t) * e3
-    H_jerk = T.T @ (w[:, None] * T)
-    n = len(intervals)
-    offset = np.append(np.ones(n), 0.0)[:, None]  # the CoP offset enters the ZMP, not the capture point
-    Zc = np.hstack((np.vstack((Zs, Cs)), offset))
-    H_EE = alpha * Vu.T @ (w[:, None] * Vu) + beta * Zu.T @ (w[:, None] * Zu) + gamma * H_jerk
-    QV, QZ, qj = alpha * Vu.T * w, beta * Zu.T * w, gamma * T.T @ (w * t)
-    Cu = cu @ T
-    Vs_c = np.hstack((Vs, np.zeros((n, 1))))  # the offset does not enter the velocity
-    terms = _GridTerms(
-        n=n, w=w, T=T, t=t, Zu=Zu, Zc=Zc, Vs=Vs_c, Cu=Cu, H_EE=H_EE,
-        QV=QV, QZ=QZ, qj=qj, beta=beta, window=wt, Q=np.hstack((QV, QZ, qj[:, None])),
-        Zu_c=np.vstack((Zu, Cu)), residual_map=np.vstack((Vs_c, Zc[:n], (0.0, 0.0, 1.0, 0.0))),
-        H_EE_diag_max=float(np.max(np.diag(H_EE))),
-        H_EE_inverse_factor=_inverse_factor(H_EE),
-    )  # fmt: skip
-    for name in ("w", "Zu", "Zc", "Vs", "Cu", "H_EE", "QV", "QZ", "qj", "Q", "Zu_c", "residual_map"):
-        getattr(terms, name).flags.writeable = False
-    return terms
-
-
-def _inverse_factor(A: np.ndarray) -> np.ndarray | None:
-    """``L^-1`` with ``A = L L'`` (Cholesky), or None when ``A`` is not positive definite."""
-    try:
-        return np.linalg.inv(np.linalg.cholesky(A))
-    except np.linalg.LinAlgError:
-        return None
-
-
-def prepare_grid(
-    intervals: tuple[float, ...],
-    zeta: float,
-    sampling_period: float,
-    weights: tuple[float, float, float],
-    velocity_window: float | None,
-) -> None:
-    """Compute and cache what a solve on this grid reads of it alone (:func:`build_qp`'s arguments)."""
-    _grid_terms(intervals, zeta, sampling_period, weights, velocity_window)
-    if velocity_window is not None:
-        _reference_window(intervals, velocity_window)
-
-
-def prepare_pattern(
-    plan: SupportPlan,
-    intervals: tuple[float, ...],
-    zeta: float,
-    sampling_period: float,
-    weights: tuple[float, float, float],
-    velocity_window: float | None,
-    terminal_capture: bool,
-) -> None:
-    """Compute and cache what a solve on this grid reads of ``plan``'s support pattern (its
-    structure only: any plan of the same pattern will do; :func:`build_qp`'s arguments)."""
-    grid = _grid_terms(intervals, zeta, sampling_period, weights, velocity_window)
-    _pattern_terms(grid, plan.pattern, terminal_capture)
-
-
-OBJECTIVE_SCALE = 1.0
-"""Largest diagonal entry of the solver's Hessian after the objective is scaled (module doc)."""
-
-
-# ---------------------------------------------------------------------------------------
-# What depends on the support pattern too (cached)
-
-
-@dataclass(frozen=True, eq=False)
-class _PatternTerms:
-    """The QP's parts fixed by the grid terms and the support pattern (module docstring).
-
-    ZMP rows: ``R`` rows, row ``i`` of sample ``rows_sample[i]`` (N: the terminal capture
-    point), its normal and bound taken from row ``rows_source[i]`` of the per-solve table
-    ``[sole rows of each foot (4 each); transfer rows (4 per transfer sample); hull rows]``,
-    its variables' row ``K[i]``.
-    """
-
-    m: int
-    P: np.ndarray  # (2 (N + m), 2 (N + m)) scaled
-    Q: np.ndarray  # (N + m, 2 N + 1) scaled gradient map on [V0 - v_ref; Z0 - r; xdd_0]
-    r_foot: np.ndarray  # (N, F) the ZMP reference from the soles' reference points
-    centred: tuple[int, ...]  # the samples whose reference is overridden
-    rows_sample: np.ndarray  # (R,) int
-    rows_source: np.ndarray  # (R,) int
-    # (2 N + 1 + R, 4) all that is read of ``C``: the grid's residual map, then the CoP (or
-    # capture point) of each ZMP row's sample
-    state_map: np.ndarray
-    KK: np.ndarray  # (R, 2 (N + m)), [K, K]
-    transfers: tuple[int, ...]  # the transfer samples in order
-    inverse_factor: np.ndarray | None  # L^-1 with P = L L', None when P is not positive definite
-
-
-@lru_cache(maxsize=2048)
-def _pattern_terms(grid: _GridTerms, pattern: _Pattern, terminal: bool) -> _PatternTerms:
-    """The pattern terms of ``pattern`` on ``grid`` (cached); ``terminal``: the capture-point rows."""
-    plan = pattern.plan
-    n = grid.n
-    m = len(plan.variables)
-    nf = len(plan.feet)
-    half = n + m
-    columns = plan.columns
-    # per sample: each sole's share (the foot's, and the sole a transfer leaves), as the
-    # reference (none when overridden) and as the constraints (none in a hull) see them
-    r_foot = np.zeros((n, nf))
-    S = np.zeros((n, m))
-    S_con = np.zeros((n + 1, m))  # and the terminal row: the last sample's
-    transfers = []
-    for j, (foot, previous, share, hull, centre) in enumerate(
-        zip(plan.foot, plan.previous, plan.share, plan.hull, plan.centre, strict=True)
-    ):
-        held = ((foot, share), (previous, 1.0 - share)) if previous >= 0 else ((foot, 1.0),)
-        if previous >= 0 and hull < 0:
-            transfers.append(j)
-        for sole, amount in held:
-            if centre is None:
-                r_foot[j, sole] += amount
-            column = columns[sole]
-            if column >= 0:
-                if centre is None:
-                    S[j, column] += amount
-                if hull < 0:
-                    S_con[j, column] += amount
-    S_con[n] = S_con[n - 1]
-    # Hessian: the same blocks for x and y, then scaled
-    w = grid.w
-    H_EF = -grid.QZ @ S
-    H_FF = grid.beta * S.T @ (w[:, None] * S)
-    diag_max = max(grid.H_EE_diag_max, float(np.max(np.diag(H_FF)))) if m else grid.H_EE_diag_max
-    scale = OBJECTIVE_SCALE / max(diag_max, 1e-300)
-    block = np.empty((half, half))
-    block[:n, :n] = grid.H_EE
-    block[:n, n:] = H_EF
-    block[n:, :n] = H_EF.T
-    block[n:, n:] = H_FF
-    block *= scale
-    P = np.zeros((2 * half, 2 * half))
-    P[:half, :half] = block
-    P[half:, half:] = block
-    Q = np.zeros((half, 2 * n + 1))
-    Q[:n] = grid.Q
-    Q[n:, n : 2 * n] = -grid.beta * (w[:, None] * S).T
-    Q *= scale
-    # ZMP rows: per sample, 4 sole rows (single or transfer) or the hull's rows, from the
-    # table [sole rows of each foot; transfer rows; hull rows]
-    hull_first = [4 * (nf + len(transfers))]
-    for polygon in plan.hulls:
-        hull_first.append(hull_first[-1] + len(polygon))
-    rows_sample: list[int] = []
-    rows_source: list[int] = []
-    for j, (foot, hull) in enumerate(zip(plan.foot, plan.hull, strict=True)):
-        if hull >= 0:
-            first, count = hull_first[hull], len(plan.hulls[hull])
-        elif j in transfers:
-            first, count = 4 * (nf + transfers.index(j)), 4
-        else:
-            first, count = 4 * foot, 4
-        rows_sample += [j] * count
-        rows_source += range(first, first + count)
-    if terminal:
-        last = [source for j, source in zip(rows_sample, rows_source, strict=True) if j == n - 1]
-        rows_sample += [n] * len(last)
-        rows_source += last
-    rows_sample_array = np.array(rows_sample, dtype=np.intp)
-    KK = np.empty((len(rows_sample), 2 * half))
-    KK[:, :n] = grid.Zu_c[rows_sample_array]
-    np.negative(S_con[rows_sample_array], out=KK[:, n:half])
-    KK[:, half:] = KK[:, :half]
-    terms = _PatternTerms(
-        m=m, P=P, Q=Q, r_foot=r_foot, centred=tuple(j for j, c in enumerate(plan.centre) if c is not None),
-        rows_sample=rows_sample_array, rows_source=np.array(rows_source, dtype=np.intp),
-        state_map=np.vstack((grid.residual_map, grid.Zc[rows_sample_array])), KK=KK,
-        transfers=tuple(transfers),
-        inverse_factor=_block_inverse_factor(grid, H_EF, H_FF, scale),
-    )  # fmt: skip
-    for array in (P, Q, r_foot, terms.rows_sample, terms.rows_source, terms.state_map, KK):
-        array.flags.writeable = False
-    return terms
-
-
-def _block_inverse_factor(
-    grid: _GridTerms, H_EF: np.ndarray, H_FF: np.ndarray, scale: float
-) -> np.ndarray | None:
-    """``L^-1`` with ``P = L L'`` for the pattern's ``P`` (block diagonal, one block per axis).
-
-    From the grid's factor of ``H_EE`` and the Schur complement of the footstep block:
-    ``L = [[L_E, 0], [C', L_S]]`` with ``C = L_E^-1 H_EF`` and ``L_S L_S' = H_FF - C' C``.
-    None when a factor does not exist (``P`` not positive definite).
-    """
-    inverse_E = grid.H_EE_inverse_factor
-    if inverse_E is None:
-        return None
-    n, m = H_EF.shape
-    half = n + m
-    block = np.zeros((half, half))
-    block[:n, :n] = inverse_E
-    if m:
-        C = inverse_E @ H_EF
-        inverse_S = _inverse_factor(H_FF - C.T @ C)
-        if inverse_S is None:
-            return None
-        block[n:, n:] = inverse_S
-        block[n:, :n] = -(inverse_S @ C.T) @ inverse_E
-    block /= math.sqrt(scale)
-    out = np.zeros((2 * half, 2 * half))
-    out[:half, :half] = block
-    out[half:, half:] = block
-    out.flags.writeable = False
-    return out
 
 
 @lru_cache(maxsize=256)
@@ -793,8 +269,8 @@ def build_qp(
             the horizon): the constraints and the centring term apply to the CoP.
     """
     plan = supports if isinstance(supports, SupportPlan) else SupportPlan.from_samples(supports)
-    grid = _grid_terms(intervals, zeta, sampling_period, weights, velocity_window)
-    pt = _pattern_terms(grid, plan.pattern, terminal_capture)
+    grid = grid_terms(intervals, zeta, sampling_period, weights, velocity_window)
+    pt = pattern_terms(grid, plan.pattern, terminal_capture)
     n = grid.n
     variables = plan.variables
     C = np.array(((c_x[0], c_y[0]), (c_x[1], c_y[1]), (c_x[2], c_y[2]), zmp_offset))  # (4, 2)
@@ -971,7 +447,7 @@ def mean_velocity_map(
     Returns:
         ``(A, b_x, b_y)``: the mean velocity at sample j is ``A[j] U + b[j]`` per axis.
     """
-    wt = _window_terms(intervals, zeta, window)
+    wt = window_terms(intervals, zeta, window)
     b = wt.B @ np.array((c_x, c_y)).T
     if k := len(wt.t_past):
         b[:k] -= past(wt.t_past) / window
@@ -995,7 +471,7 @@ def window_reference(
         past: callable ``past(t) -> (K, 2)``, the reference displacement from each ``t <= 0``
             s to now [m] (an array).
     """
-    R, t_past = _reference_window(intervals, window)
+    R, t_past = reference_window(intervals, window)
     out = R @ v_ref
     if k := len(t_past):
         out[:k] += past(t_past) / window

@@ -15,17 +15,10 @@ from controllers.geometry import contains, support_polygon
 from controllers.lipm import LipmStepper
 from controllers.mpc.herdt.buffers import _History, _Plan, _Ring, _Stats
 from controllers.mpc.herdt.params import HerdtMpcParams
-from controllers.mpc.herdt.problem import (
-    FootRef,
-    HerdtQp,
-    StepPreview,
-    SupportPlan,
-    build_qp,
-    prepare_grid,
-    prepare_pattern,
-    window_reference,
-)
+from controllers.mpc.herdt.problem import HerdtQp, build_qp, window_reference
 from controllers.mpc.herdt.reference import Reference, preview_reference
+from controllers.mpc.herdt.support import FootRef, StepPreview, SupportPlan
+from controllers.mpc.herdt.terms import prepare_grid, prepare_pattern
 from controllers.mpc.prediction import advance
 from controllers.mpc.qp import QpOutcome, make_backend
 from controllers.params import ParameterError

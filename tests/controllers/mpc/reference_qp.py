@@ -22,8 +22,9 @@ import numpy as np
 
 from controllers.geometry import halfplanes, support_polygon
 from controllers.mpc.herdt.params import HerdtMpcParams
-from controllers.mpc.herdt.problem import FootRef, HerdtQp, SampleSupport, StepPreview, SupportPlan
+from controllers.mpc.herdt.problem import HerdtQp
 from controllers.mpc.herdt.stage import STAND, WALK, HerdtMpc
+from controllers.mpc.herdt.support import FootRef, SampleSupport, StepPreview, SupportPlan
 from controllers.mpc.prediction import prediction
 from controllers.types import Observation, Pose2, wrap_angle
 from robots import Sole

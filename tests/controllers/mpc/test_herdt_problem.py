@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.mpc.herdt import HerdtMpc, HerdtMpcParams, problem
+from controllers.mpc.herdt import HerdtMpc, HerdtMpcParams, terms
 from controllers.params import build_params
 from controllers.types import Pose2
 from robots import get_robot
@@ -32,11 +32,11 @@ def test_solves_compute_no_grid_terms():
     robot = get_robot("mighty")
     params = build_params(HerdtMpcParams, {"replan_period": 0.001}, "locomotion")
     stage = HerdtMpc(params, robot, DT)
-    misses = problem._grid_terms.cache_info().misses
+    misses = terms.grid_terms.cache_info().misses
     plant = LipmPlant(LipmParams(), robot, DT)
     obs = plant.reset(Pose2(0.0, robot.rail_half_width, 0.0), Pose2(0.0, -robot.rail_half_width, 0.0))
     stage.reset(obs)
     for _ in range(600):
         obs = plant.step(stage.step(obs, Pose2(0.3, -0.1, -0.4)), None)
     assert stage.stats()["qp_solves"] == 600
-    assert problem._grid_terms.cache_info().misses == misses
+    assert terms.grid_terms.cache_info().misses == misses
