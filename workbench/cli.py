@@ -164,9 +164,13 @@ def cmd_list(args: argparse.Namespace) -> int:
     for path in scenario_files():
         print(f"  {path.stem:16s} {path}")
     print("profiles (one per plant and robot, taken by default; profile.name selects another or none):")
+    from workbench.config import profile_summary
+
+    width = max(16, *(len(path.stem) for path in profile_files()))
     for path in profile_files():
-        print(f"  {path.stem:16s} {path}")
+        print(f"  {path.stem:{width}s} {profile_summary(path)}")
         if args.params:
+            print(f"      ({path})")
             for line in path.read_text().splitlines():
                 if line.strip() and not line.lstrip().startswith("#"):
                     print(f"      {line}")

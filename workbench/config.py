@@ -183,6 +183,16 @@ def profiles() -> dict[str, Path]:
     return {path.stem: path for path in profile_files()}
 
 
+def profile_summary(path: Path) -> str:
+    """A profile's one-line summary: the first line of its leading comment ("" without one)."""
+    for line in path.read_text().splitlines():
+        if line.startswith("#"):
+            return line.lstrip("#").strip()
+        if line.strip():
+            break
+    return ""
+
+
 def _profile(tables: Mapping[str, Any], plant: str, robot: str) -> tuple[str, dict[str, Any]]:
     """The profile's name and tables (``profile.name``: ``auto``, a profile's name or ``none``)."""
     table = tables["profile"]

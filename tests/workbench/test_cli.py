@@ -60,6 +60,21 @@ def test_list_names_stages_robots_and_scenarios(capsys):
         assert name in out
 
 
+def test_list_gives_each_profile_its_summary(capsys):
+    """`workbench list` gives each bundled profile the first line of its comment; the docs explain each."""
+    from workbench.config import profile_summary
+    from workbench.paths import PACKAGE_DIR, profile_files
+
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    docs = (PACKAGE_DIR.parent / "docs" / "design" / "profiles.md").read_text()
+    for path in profile_files():
+        summary = profile_summary(path)
+        assert len(summary) > 20, path.name  # a sentence, not a stray comment
+        assert any(line.split() and line.split()[0] == path.stem and summary in line for line in out)
+        assert f"## {path.stem}\n" in docs, f"docs/design/profiles.md has no section on {path.stem}"
+
+
 @pytest.mark.parametrize("args", [["run", "paper_a", "--set", "plant.kind=lipm", "--no-plots", "--json"]])
 def test_console_script_output_is_clean(tmp_path, args):
     """The installed console script prints only its own output (no C++ library noise)."""
