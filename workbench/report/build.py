@@ -130,6 +130,9 @@ def _suite_blocks(data: ResultsData, suite: SuiteData, out: Path, animations: bo
     if found:
         blocks += [Paragraph(f"Findings ({suite.name}, generated from the results):"), Bullets(found)]
     blocks.append(tables.success_table(suite))
+    paired = tables.paired_table(suite)
+    if paired is not None:
+        blocks.append(paired)
     by_scenario = tables.outcomes_by_scenario(suite)
     if by_scenario is not None and len(by_scenario.rows) <= 12:
         blocks.append(by_scenario)

@@ -1,5 +1,8 @@
 """Report tables, after qpbenchmark: success rates, shifted geometric means, timing, pushes.
 
+Success rates come with their Wilson interval, and every stack is compared with the baseline
+on the grid points both ran, by McNemar's exact test (:mod:`workbench.suites.stats`).
+
 Metrics are compared as *shifted geometric means* over the runs of a stack on a plant,
 ``sgm = exp(mean(log(v + shift))) - shift``, and normalised by the best stack on the same
 plant as the ratio of the geometric means of ``v + shift`` (1.0 = best; the shift keeps a
@@ -19,7 +22,15 @@ from typing import Any
 import numpy as np
 
 from workbench.report.data import SuiteData
-from workbench.suites.tally import tally
+from workbench.suites.stats import (
+    CONFIDENCE,
+    SIGNIFICANCE,
+    PairedOutcomes,
+    holm,
+    paired_outcomes,
+    success_interval,
+)
+from workbench.suites.tally import Tally, tally
 from workbench.suites.worker import FAILED_OUTCOMES
 
 BASELINE_STACK = "rail-zmp"
@@ -110,25 +121,98 @@ def shifted_geometric_mean(values: Sequence[float], shift: float) -> float:
     return 0.0 if abs(sgm) < 1e-12 * max(shift, 1.0) else sgm
 
 
+def _interval(t: Tally) -> str:
+    """The Wilson interval of a tally's success rate, in percent ("-" without runs)."""
+    if not t.runs:
+        return "-"
+    lo, hi = success_interval(t.successes, t.runs)
+    return f"{100 * lo:.1f}-{100 * hi:.1f}%"
+
+
+def _p(value: float) -> str:
+    """A p-value in a table or a sentence: two significant digits."""
+    return "1" if value >= 1.0 else f"{value:.2g}"
+
+
 def success_table(suite: SuiteData) -> Table:
-    """Runs, success rate, falls and failures per stack and plant."""
+    """Runs, success rate (with its interval), falls and failures per stack and plant."""
     criterion = suite.record.get("options", {}).get("success", "reached")
     rows = []
     for t in tally(suite.rows):
         cp = "-" if t.cp_error_max_m is None else f"{1e3 * t.cp_error_max_m:.1f}"
         rows.append(
             (
-                t.stack, t.plant, str(t.runs), f"{100 * t.success_rate:.1f}%", str(t.fell), str(t.stalled),
-                str(t.failed), cp,
+                t.stack, t.plant, str(t.runs), f"{100 * t.success_rate:.1f}%", _interval(t), str(t.fell),
+                str(t.stalled), str(t.failed), cp,
             )
         )  # fmt: skip
     return Table(
         f"{suite.name}: success rate per stack (success = {criterion})",
-        ("stack", "plant", "runs", "success", "fell", "stalled", "failed", "cp error max [mm]"),
+        (
+            "stack",
+            "plant",
+            "runs",
+            "success",
+            f"{100 * CONFIDENCE:.0f}% interval",
+            "fell",
+            "stalled",
+            "failed",
+            "cp error max [mm]",
+        ),  # fmt: skip
         tuple(rows),
+        f"interval = the Wilson score interval of the success rate at {100 * CONFIDENCE:.0f}% confidence; "
         "stalled = no touchdown for scenario.stall_time away from the goal; failed = the run raised, was "
         "refused (invalid), diverged (NaN) or exceeded its wall-clock limit; cp error = the capture point's "
         "distance to the landed sole's centre at a touchdown, the largest over the runs",
+    )
+
+
+def paired_comparisons(
+    suite: SuiteData, baseline: str = BASELINE_STACK
+) -> list[tuple[PairedOutcomes, float]]:
+    """Every other stack against ``baseline`` on each plant, over the grid points both ran.
+
+    Returns:
+        Each comparison with its p-value adjusted by Holm's method over all of them.
+    """
+    found = []
+    for stack, plant in suite.pairs():
+        if stack != baseline:
+            paired = paired_outcomes(suite.rows, stack, baseline, plant)
+            if paired is not None:
+                found.append(paired)
+    return list(zip(found, holm([c.p_value for c in found]), strict=True))
+
+
+def paired_table(suite: SuiteData, baseline: str = BASELINE_STACK) -> Table | None:
+    """Each stack against ``baseline`` point by point (McNemar's exact test); None without pairs."""
+    rows = [
+        (
+            c.stack, c.plant, str(c.points), f"{c.successes} / {c.baseline_successes}", str(c.only_stack),
+            str(c.only_baseline), _p(c.p_value), _p(adjusted), c.verdict(adjusted),
+        )
+        for c, adjusted in paired_comparisons(suite, baseline)
+    ]  # fmt: skip
+    if not rows:
+        return None
+    return Table(
+        f"{suite.name}: each stack against {baseline} on the same grid points",
+        (
+            "stack",
+            "plant",
+            "points",
+            f"successes (stack / {baseline})",
+            "stack only",
+            f"{baseline} only",
+            "p (McNemar, exact)",
+            "p (Holm)",
+            f"at {SIGNIFICANCE:g}",
+        ),  # fmt: skip
+        tuple(rows),
+        f"stack only, {baseline} only = the points where one of the two succeeded and the other did not, "
+        "the only ones that tell them apart; p = the two-sided binomial test of those points at one half; "
+        f"p (Holm) = adjusted over the {len(rows)} comparisons of this table; better or worse when it is "
+        f"below {SIGNIFICANCE:g}",
     )
 
 
@@ -444,14 +528,26 @@ def findings(suite: SuiteData) -> tuple[str, ...]:
     by_plant: dict[str, list] = {}
     for t in tally(suite.rows):
         by_plant.setdefault(t.plant, []).append(t)
+    paired = {(c.stack, c.plant): (c, adjusted) for c, adjusted in paired_comparisons(suite)}
     for plant, ts in by_plant.items():
         base = next((t for t in ts if t.stack == BASELINE_STACK), None)
         for t in ts:
             if base is not None and t is not base:
-                out.append(
-                    f"On {plant}, {t.stack} {criterion} {t.successes}/{t.runs} where {base.stack} "
-                    f"{criterion} {base.successes}/{base.runs}."
+                sentence = (
+                    f"On {plant}, {t.stack} {criterion} {t.successes}/{t.runs} ({_interval(t)}) where "
+                    f"{base.stack} {criterion} {base.successes}/{base.runs} ({_interval(base)})"
                 )
+                c, adjusted = paired.get((t.stack, plant), (None, 1.0))
+                if c is not None and c.only_stack + c.only_baseline:
+                    sentence += (
+                        f"; on the {c.points} points both ran, it succeeded on {c.only_stack} where "
+                        f"{base.stack} did not and failed on {c.only_baseline} where {base.stack} succeeded "
+                        f"(McNemar's exact p = {_p(c.p_value)}, {_p(adjusted)} after Holm: "
+                        f"{c.verdict(adjusted)})"
+                    )
+                elif c is not None:
+                    sentence += f"; the same outcome on each of the {c.points} points both ran"
+                out.append(sentence + ".")
         if base is None or len(ts) == 1:
             for t in ts:
                 out.append(f"On {plant}, {t.stack} {criterion} {t.successes}/{t.runs}.")

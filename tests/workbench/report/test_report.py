@@ -149,6 +149,30 @@ def test_cross_plant_agreement_counts_same_outcomes_and_who_fell():
     assert cross_plant_table(SuiteData("t", {}, rows[:1] + rows[-1:])) is None
 
 
+def test_paired_table_and_findings_compare_each_stack_with_the_baseline_point_by_point():
+    """A stack that wins 12 of 12 differing points is 'better' after Holm, with intervals in the findings."""
+    from workbench.report.data import SuiteData
+    from workbench.report.tables import findings, paired_table, success_table
+
+    def row(stack, level, ok):
+        outcome = "reached" if ok else "fell"
+        return {"stack": stack, "plant": "pybullet", "robot": "mighty", "scenario": "s",
+                "params": {"g": level}, "seed": 0, "success": ok, "outcome": outcome}  # fmt: skip
+
+    rows = tuple(row("rail-zmp", i, i >= 12) for i in range(20))
+    rows += tuple(row("other", i, True) for i in range(20))
+    rows += tuple(row("same", i, i >= 12) for i in range(20))
+    suite = SuiteData("t", {}, rows)
+    table = paired_table(suite)
+    assert table.rows[0][:6] == ("other", "pybullet", "20", "20 / 8", "12", "0")
+    assert table.rows[0][-1] == "better" and table.rows[1][-1] == "not significant"
+    assert float(table.rows[0][7]) == pytest.approx(2 * 2 * 0.5**12, rel=0.01)  # Holm over 2 comparisons
+    assert "83.9-100.0%" in success_table(suite).rows[1]  # Wilson, 20 of 20
+    sentence = next(f for f in findings(suite) if f.startswith("On pybullet, other"))
+    assert "20/20 (83.9-100.0%)" in sentence and "better" in sentence
+    assert any("same outcome on each of the 20 points" in f for f in findings(suite))
+
+
 def test_every_file_the_html_report_references_exists(tmp_path):
     """The HTML page: PNGs embedded, every src/href that is not a data URI names a file beside the page."""
 
