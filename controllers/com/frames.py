@@ -115,7 +115,7 @@ class TwoWorlds:
         cache = self._cache
         if cache[0] is obs and cache[1] is feet and cache[2] is left and cache[3] is right:
             return cache[4], cache[5]
-        maps = []
+        maps: list[_Map | None] = []
         dyaw_sum = 0.0
         for foot in feet:
             if foot is Foot.LEFT:
