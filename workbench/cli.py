@@ -178,18 +178,21 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 
 def _print_tallies(rows: list[dict]) -> None:
+    from workbench.suites.stats import success_interval
     from workbench.suites.tally import tally
 
     print(
-        f"  {'stack':18s} {'plant':10s} {'runs':>5s} {'success':>8s} {'fell':>5s} {'stalled':>7s} "
-        f"{'failed':>6s} {'cp err max':>10s} {'wall/run':>9s}"
+        f"  {'stack':18s} {'plant':10s} {'runs':>5s} {'success':>8s} {'95% interval':>13s} {'fell':>5s} "
+        f"{'stalled':>7s} {'failed':>6s} {'cp err max':>10s} {'wall/run':>9s}"
     )
     for t in tally(rows):
         wall = f"{t.median_wall_s:.2f} s" if t.median_wall_s is not None else "-"
         cp = f"{1e3 * t.cp_error_max_m:.1f} mm" if t.cp_error_max_m is not None else "-"
+        lo, hi = success_interval(t.successes, t.runs) if t.runs else (0.0, 1.0)
+        interval = f"{100 * lo:.1f}-{100 * hi:.1f}%"
         print(
-            f"  {t.stack:18s} {t.plant:10s} {t.runs:5d} {100 * t.success_rate:7.1f}% {t.fell:5d} "
-            f"{t.stalled:7d} {t.failed:6d} {cp:>10s} {wall:>9s}"
+            f"  {t.stack:18s} {t.plant:10s} {t.runs:5d} {100 * t.success_rate:7.1f}% {interval:>13s} "
+            f"{t.fell:5d} {t.stalled:7d} {t.failed:6d} {cp:>10s} {wall:>9s}"
         )
 
 

@@ -82,6 +82,16 @@ def test_cli_exits_with_2_on_a_bad_suite(tmp_path, capsys):
     assert len(err) == 1 and "scenario.duration" in err[0]
 
 
+def test_cli_summary_gives_each_success_rate_its_interval(tmp_path, capsys):
+    """The bench summary prints each stack's success rate with its 95 % Wilson interval."""
+    path = write_suite(tmp_path, grid='"scenario.duration" = [0.2, 0.3]')
+    assert main(["bench", str(path), "--no-progress", "--out", str(tmp_path / "out")]) == 0
+    out = capsys.readouterr().out
+    assert "95% interval" in out
+    line = next(line for line in out.splitlines() if line.split()[:2] == ["rail-zmp", "lipm"])
+    assert "0.0-65.8%" in line  # no success of 2 runs (too short to reach): Wilson's upper bound 65.8 %
+
+
 @pytest.mark.parametrize("path", suite_files(), ids=lambda p: p.stem)
 def test_shipped_suites_expand(path):
     """Every shipped suite has a description and expands on lipm; goal-change has >= 500 runs per stack."""
