@@ -21,6 +21,7 @@ import time
 
 import numpy as np
 
+from controllers import compiled
 from controllers.footstep.virtual_rail import VirtualRail, VirtualRailParams
 from controllers.types import Pose2
 from workbench.config import load_config
@@ -44,7 +45,10 @@ def main() -> None:
     per_stage: dict[str, dict[str, list[np.ndarray]]] = {plant: {} for plant in plants}
     rtf: dict[tuple[str, str], list[float]] = {}
     cold_inputs = []
-    print(f"rail-zmp on {', '.join(plants)}, {args.repeat} run(s) of each of {', '.join(SCENARIOS)}")
+    print(
+        f"rail-zmp on {', '.join(plants)}, {args.repeat} run(s) of each of {', '.join(SCENARIOS)} "
+        f"(control cycle: {compiled.STATE}, `workbench compile --status`)"
+    )
     for name in SCENARIOS:
         configs = {plant: load_config(resolve_config(name), [f"plant.kind={plant}"]) for plant in plants}
         for _ in range(args.repeat):

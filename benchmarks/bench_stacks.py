@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controllers import locomotion_names
+from controllers import compiled, locomotion_names
 from workbench.config import load_config
 from workbench.errors import ConfigError
 from workbench.loop import simulate
@@ -130,7 +130,10 @@ def main() -> None:
     base = next((r for r in rows if r.label == BASELINE), None)
     base_cycle = np.concatenate(base.cycle) if base else None
     base_figures = (float(np.median(base_cycle)), float(np.percentile(base_cycle, 99))) if base else None
-    print(f"locomotion compute per cycle on {args.plant}, all cycles of {', '.join(args.scenarios)} [us]")
+    print(
+        f"locomotion compute per cycle on {args.plant}, all cycles of {', '.join(args.scenarios)} [us] "
+        f"(control cycle: {compiled.STATE})"
+    )
     print(f"{'stack':24s} {'median':>9s} {'p99':>9s} {'max':>10s}   {'x median':>9s} {'x p99':>8s}   outcome")
     for row in rows:
         us = np.concatenate(row.cycle)

@@ -7,6 +7,7 @@ hint, when that dependency is missing.
 
 import importlib
 
+from controllers import compiled as _compiled  # noqa: F401 - first: a stale compiled build must not load
 from controllers import stabilizer as _stabilizer  # noqa: F401 - registers
 from controllers.base import ComposedLocomotion, ComStage, FootstepStage, IkStage, LocomotionStage
 from controllers.com import zmp_stepping as _zmp_stepping  # noqa: F401 - registers

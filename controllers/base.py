@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
+from mypy_extensions import mypyc_attr
 
 from controllers.types import Command, ComState, Foot, FootstepPlan, Observation, Pose2, SteppingView
 from robots import RobotDescription
@@ -27,6 +28,7 @@ class NoParams:
     """A stage without parameters."""
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)  # subclassed by interpreted stages
 class Stage(ABC):  # noqa: B024 - a base with no abstract method of its own
     """Shared base of all stages: parameters, robot, cycle and per-cycle sub-timings."""
 
@@ -86,6 +88,7 @@ class PlacedFeet:
         return self._poses[Foot.RIGHT]
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)  # subclassed by interpreted stages
 class FootstepStage(Stage):
     """Discrete stage: which foot steps next, and where."""
 
@@ -119,6 +122,7 @@ class FootstepStage(Stage):
         return None
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)  # subclassed by interpreted stages
 class ComStage(Stage):
     """Continuous stage: the ZMP and COM reference and the swing-foot motion."""
 
@@ -137,6 +141,7 @@ class ComStage(Stage):
         """
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)  # subclassed by interpreted stages
 class LocomotionStage(Stage):
     """Observation, goal and the stabilizer's COM state in, command out, every cycle."""
 
@@ -179,6 +184,7 @@ class ComposedLocomotion(LocomotionStage):
         return {**self.footstep.stats(), **self.com.stats()}
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)  # subclassed by interpreted stages
 class IkStage(Stage):
     """Whole-body inverse kinematics: command in, joint position targets out."""
 

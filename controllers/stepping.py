@@ -29,6 +29,8 @@ from abc import abstractmethod
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
+from mypy_extensions import mypyc_attr
+
 from controllers.base import ComStage, PlacedFeet
 from controllers.com.frames import TwoWorlds
 from controllers.geometry import clip_to_sole, in_sole, project, shrunk_sole, support_polygon
@@ -117,13 +119,31 @@ class Stepping:
         """The support foot of the step under way."""
         return None if self.foot is None else self.foot.other
 
+    def step_foot(self) -> Foot:
+        """The foot of the step under way (one is due or in the air)."""
+        foot = self.foot
+        assert foot is not None, "no step under way"
+        return foot
+
+    def touchdown_at(self) -> float:
+        """When the step under way lands [s]."""
+        t_touchdown = self.t_touchdown
+        assert t_touchdown is not None, "no step under way"
+        return t_touchdown
+
+    def aimed_target(self) -> Pose2:
+        """The target of the step under way, as commanded (the IK's world)."""
+        target = self.target_ik
+        assert target is not None, "a step without a target"
+        return target
+
     def in_support_sole(self, x: float, y: float, margin: float = 0.0) -> bool:
         """Whether (x, y) lies ``margin`` inside the support foot's placed sole."""
-        return in_sole(self.placed[self.foot.other], self.full_sole, x, y, margin)
+        return in_sole(self.placed[self.step_foot().other], self.full_sole, x, y, margin)
 
     def _support_lateral(self, x: float, y: float) -> tuple[float, float, float]:
         """The support foot's placed yaw's cosine and sine, and (x, y)'s lateral coordinate in its frame."""
-        support = self.placed[self.foot.other]
+        support = self.placed[self.step_foot().other]
         c, s = math.cos(support.yaw), math.sin(support.yaw)
         return c, s, -s * (x - support.x) + c * (y - support.y)
 
@@ -146,7 +166,7 @@ class Stepping:
         the sole's frame and back, at round-off).
         """
         if self.mode == SWING:
-            support = self.placed[self.foot.other]
+            support = self.placed[self.step_foot().other]
             if keep_inside and in_sole(support, self.sole, x, y):
                 zmp = (x, y)
             else:
@@ -182,7 +202,7 @@ class Stepping:
         """Aim the step at ``target`` (measured world), commanded relative to the support foot."""
         self.target = target
         if self.target_relative:
-            self.target_ik = self.worlds.target_to_commanded(obs, self.foot.other, target)
+            self.target_ik = self.worlds.target_to_commanded(obs, self.step_foot().other, target)
         else:
             self.target_ik = target
 
@@ -194,18 +214,19 @@ class Stepping:
         """The foot of the step lifts off at ``t`` from where it was put down, and is latched."""
         self.mode = SWING
         self.t_liftoff = t
-        self.swing_foot.start(self.placed[self.foot])
+        self.swing_foot.start(self.placed[self.step_foot()])
         if forced:
             self.liftoffs_forced += 1
 
     def swing(self, t: float) -> tuple[Pose2, float, bool]:
         """Advance the swing foot over the cycle starting at ``t``: its pose, sole height, touchdown flag."""
-        progress = (t + self.dt - self.t_liftoff) / (self.t_touchdown - self.t_liftoff)
-        return self.swing_foot.advance(self.target_ik, self.t_touchdown - t, progress)
+        t_touchdown, target = self.touchdown_at(), self.aimed_target()
+        progress = (t + self.dt - self.t_liftoff) / (t_touchdown - self.t_liftoff)
+        return self.swing_foot.advance(target, t_touchdown - t, progress)
 
     def land(self, pose: Pose2) -> Foot:
         """Touchdown of the swing foot at ``pose``; returns the foot, now standing."""
-        foot = self.foot
+        foot = self.step_foot()
         self.placed.put(foot, pose)
         self.worlds.clear_support()
         self.touchdowns += 1
@@ -260,7 +281,7 @@ class Stepping:
                 T_left, z_left = pose, z
             else:
                 T_right, z_right = pose, z
-            phase = Phase.single(self.foot.other)
+            phase = Phase.single(self.step_foot().other)
         self.time_left = time_left
         return Command(
             phase=phase,
@@ -286,6 +307,7 @@ class Stepping:
         }
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)  # subclassed by interpreted stages
 @dataclass(frozen=True)
 class SteppingParams:
     """Parameters of the stepping lifecycle, for a stepping stage's parameters to inherit."""
@@ -315,6 +337,7 @@ class SteppingParams:
     )
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)  # subclassed by interpreted stages
 class SteppingComStage(ComStage):
     """A COM stage that steps: the lifecycle here, the stage's law in a few hooks.
 
@@ -358,7 +381,7 @@ class SteppingComStage(ComStage):
         """
         s = self.stepping
         urgent = plan.step_time is not None  # a capture step
-        T = plan.step_time if urgent else self.params.step_time
+        T = self.params.step_time if plan.step_time is None else plan.step_time
         if s.mode != SWING:
             if plan.swing is None:
                 s.stand()
@@ -367,7 +390,9 @@ class SteppingComStage(ComStage):
                 s.begin(plan.swing, t, t + T, t + 0.5 * T, urgent)
             else:
                 s.foot = plan.swing
-        s.aim(obs, plan.T_world_target if plan.T_world_target is not None else s.target)
+        target = plan.T_world_target if plan.T_world_target is not None else s.target
+        assert target is not None, "a step without a target"
+        s.aim(obs, target)
 
     @abstractmethod
     def law(self, obs: Observation, com: ComState, t: float) -> tuple[float, float]:
@@ -384,7 +409,7 @@ class SteppingComStage(ComStage):
     def on_liftoff(self, t: float) -> None:
         """Called in the cycle of a lift-off, after it (default: a swing lasts half a step at least)."""
         s, half = self.stepping, 0.5 * self.params.step_time
-        if s.t_touchdown - t < half:
+        if s.touchdown_at() - t < half:
             s.t_touchdown = t + half
             s.postponed += 1
 
@@ -440,8 +465,9 @@ class SteppingComStage(ComStage):
             touchdown,
             swing=s.foot if stepping else plan.swing,
             target=s.target if stepping else None,
-            time_left=(s.t_touchdown - t) if stepping else None,
+            time_left=(s.touchdown_at() - t) if stepping else None,
         )
         if touchdown:
+            assert swing_pose is not None
             self.on_touchdown(t, s.land(swing_pose[0]))
         return command

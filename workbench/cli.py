@@ -288,6 +288,28 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_compile(args: argparse.Namespace) -> int:
+    from controllers import compiled
+    from workbench import compile as build
+
+    if args.clean:
+        removed = build.clean()
+        print(f"removed {len(removed)} file(s) of the compiled cycle" if removed else "nothing compiled")
+        return 0
+    if not args.status:
+        seconds, log = build.build()
+        print(f"compiled {len(build.MODULES)} modules in {seconds:.0f} s (log: {log})")
+    state, _ = compiled.check()
+    print(f"compiled cycle: {state}")
+    if state != "absent":
+        loaded = build.loaded_from()
+        for module, how in loaded.items():
+            print(f"  {module:34s} {how}")
+        if not args.status and any(how == "source" for how in loaded.values()):
+            raise RunError("workbench compile: some modules still load from their sources (see above)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="workbench", description="Biped walking control workbench.")
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
@@ -353,6 +375,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="also render the animations the suites ask for ([report] animations; runs them again)",
     )
     report.set_defaults(func=cmd_report)
+    comp = sub.add_parser(
+        "compile",
+        help="compile the control cycle's hot modules with mypyc (extra 'compiled'); the same traces, faster",
+    )
+    comp.add_argument("--clean", action="store_true", help="remove the compiled modules: run the sources")
+    comp.add_argument("--status", action="store_true", help="only tell whether the cycle runs compiled")
+    comp.set_defaults(func=cmd_compile)
     return parser
 
 

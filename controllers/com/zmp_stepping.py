@@ -86,7 +86,6 @@ def zmp_law(xi: float, p: float, s: float, zeta: float, remaining: float) -> flo
     return p + 2.0 * (xi - p - e * (s - p)) / (1.0 - e * e)
 
 
-@COM_STAGES.register("zmp-stepping")
 class ZmpStepping(SteppingComStage):
     """The paper's continuous controller: closed-form ZMP law (11) and swing law (16)."""
 
@@ -116,20 +115,21 @@ class ZmpStepping(SteppingComStage):
                 return
             urgent = plan.step_time is not None  # a capture step (FootstepPlan.step_time)
             if s.mode == STAND or (urgent and not s.urgent):  # it begins now, in place of a step due
-                T = plan.step_time if urgent else p.step_time
+                T = p.step_time if plan.step_time is None else plan.step_time
                 s.begin(plan.swing, t, t + T, t + T - p.min_swing_time, urgent)
             else:
                 s.foot = plan.swing  # the plan may switch feet before lift-off
         target = plan.T_world_target if plan.T_world_target is not None else s.target
+        assert target is not None, "a step without a target"
         s.aim(obs, target)
 
     def _law11(self, com: ComState, t: float) -> tuple[float, float]:
         s = self.stepping
         dx, dy = com.zmp_offset
         xi_x, xi_y = com.capture_point(self.zeta)
-        px, py = s.sole_centre(s.placed[s.foot.other])
-        sx, sy = s.sole_centre(s.target_ik)
-        remaining = max(s.t_touchdown - t, self._floor)
+        px, py = s.sole_centre(s.placed[s.step_foot().other])
+        sx, sy = s.sole_centre(s.aimed_target())
+        remaining = max(s.touchdown_at() - t, self._floor)
         # the law for the reference, driven by the CoP minus d: support centre P - d, the CoP
         # the law's ZMP plus d
         return (
@@ -156,14 +156,14 @@ class ZmpStepping(SteppingComStage):
             mx, my = s.onto_support_centre_line(xi_x, xi_y)
             k = self.params.capture_shift_gain
             return mx + k * (xi_x - mx), my + k * (xi_y - my)
-        if s.mode == DOUBLE and s.t_touchdown - t <= self.params.min_swing_time + 1e-9:
+        if s.mode == DOUBLE and s.touchdown_at() - t <= self.params.min_swing_time + 1e-9:
             # postponed: pinned at min_swing_time, the law has its fixed point where z = xi,
             # outside the lift-off zone for long steps; regulate xi to xi* = P + e (S - P)
             # instead, from where the law's ZMP is P (lift-off)
             xi_x, xi_y = com.capture_point(self.zeta)
-            px, py = s.sole_centre(s.placed[s.foot.other])
+            px, py = s.sole_centre(s.placed[s.step_foot().other])
             px, py = px - dx, py - dy
-            sx, sy = s.sole_centre(s.target_ik)
+            sx, sy = s.sole_centre(s.aimed_target())
             e = self._pinned
             tx, ty = px + e * (sx - px), py + e * (sy - py)
             return tx + k * (xi_x - tx) + dx, ty + k * (xi_y - ty) + dy
@@ -171,7 +171,7 @@ class ZmpStepping(SteppingComStage):
 
     def _keep_min_swing(self, t: float) -> None:
         s = self.stepping
-        if s.t_touchdown - t < self.params.min_swing_time:
+        if s.touchdown_at() - t < self.params.min_swing_time:
             s.t_touchdown = t + self.params.min_swing_time
             s.postponed += 1
 
@@ -183,3 +183,8 @@ class ZmpStepping(SteppingComStage):
 
     def on_touchdown(self, t: float, foot: Foot) -> None:
         return None
+
+
+# registered after their definitions, not by a class decorator: a decorated class is not a native
+# class when this module is compiled (workbench compile)
+COM_STAGES.register("zmp-stepping")(ZmpStepping)

@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from mypy_extensions import mypyc_attr
 
 from controllers.params import ParameterError, param
 from controllers.types import Pose2
@@ -15,6 +16,7 @@ class IkModelError(ParameterError):
     """The robot description has no full model usable by the IK."""
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)  # subclassed by interpreted stages
 @dataclass(frozen=True)
 class IkTaskParams:
     """Task weights and reset settings common to the IK stages (``placo``, ``lm``)."""

@@ -118,7 +118,7 @@ class WholeBodyKinematics:
         self.com_task.configure("com", "soft", params.com_weight)
         self.trunk_task.configure("trunk", "soft", params.trunk_weight)
         self.solver = solver
-        self._weights = (None, None)
+        self._weights: tuple[bool | None, bool | None] = (None, None)
         self.set_support(True, True)
         self.failures = 0
         self.last_ns = 0
@@ -247,7 +247,6 @@ _SUPPORTS = {
 }
 
 
-@IK_STAGES.register("placo")
 class PlacoIk(IkStage):
     """PlaCo whole-body IK: COM, feet, trunk orientation; one QP solve per cycle."""
 
@@ -286,3 +285,8 @@ class PlacoIk(IkStage):
 
     def stats(self) -> dict[str, Any]:
         return {"ik_failures": self.kinematics.failures, "ik_reset_error_m": round(self.reset_error, 9)}
+
+
+# registered after their definitions, not by a class decorator: a decorated class is not a native
+# class when this module is compiled (workbench compile)
+IK_STAGES.register("placo")(PlacoIk)

@@ -36,6 +36,8 @@ from __future__ import annotations
 from abc import abstractmethod
 from dataclasses import dataclass
 
+from mypy_extensions import mypyc_attr
+
 from controllers.base import PlacedFeet, Stage
 from controllers.com.frames import STANCE_FEET, TwoWorlds
 from controllers.params import ParameterError, param
@@ -45,6 +47,7 @@ from controllers.types import Command, ComState, Foot, Observation, wrap_angle
 from robots import RobotDescription
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)  # subclassed by interpreted stages
 @dataclass(frozen=True)
 class StabilizerParams:
     """Parameters every stabilizer kind has: the two-worlds mapping and the momentum compensation."""
@@ -82,6 +85,7 @@ class StabilizerParams:
     )
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)  # subclassed by interpreted stages
 class Stabilizer(Stage):
     """Closes the loop on the measured state, the same for every locomotion stage.
 

@@ -34,7 +34,6 @@ from controllers.types import Command, ComState, Observation
 from robots import RobotDescription
 
 
-@STABILIZERS.register("measured")
 class MeasuredStabilizer(Stabilizer):
     """The paper's closed loop: the plan starts from the measured state, the command passes through."""
 
@@ -44,7 +43,6 @@ class MeasuredStabilizer(Stabilizer):
         return self.measured(obs)[0]
 
 
-@STABILIZERS.register("reference")
 class ReferenceStabilizer(Stabilizer):
     """The plan starts from the last command's COM state; the measured state is never read."""
 
@@ -64,7 +62,6 @@ class BlendParams(StabilizerParams):
     )
 
 
-@STABILIZERS.register("blend")
 class BlendStabilizer(Stabilizer):
     """The reference pulled towards the measured state by a share per cycle."""
 
@@ -90,7 +87,6 @@ class AdmittanceParams(StabilizerParams):
     admittance_limit: float = param(0.02, "m", "bound on each component of the offset", gt=0.0)
 
 
-@STABILIZERS.register("admittance")
 class AdmittanceStabilizer(Stabilizer):
     """The reference, and the COM target offset by the integrated desired-ZMP minus CoP error."""
 
@@ -156,7 +152,6 @@ class DcmParams(StabilizerParams):
     )
 
 
-@STABILIZERS.register("dcm")
 class DcmStabilizer(Stabilizer):
     """DCM tracking: the commanded ZMP corrects the measured DCM error, realised through the COM target."""
 
@@ -208,3 +203,15 @@ def _pulled(reference: ComState, measured: ComState, share: float) -> ComState:
     return ComState(
         r.x + k * (m.x - r.x), r.y + k * (m.y - r.y), r.vx + k * (m.vx - r.vx), r.vy + k * (m.vy - r.vy)
     )
+
+
+# registered after their definitions, not by a class decorator: a decorated class is not a native
+# class when this module is compiled (workbench compile)
+for _name, _kind in (
+    ("measured", MeasuredStabilizer),
+    ("reference", ReferenceStabilizer),
+    ("blend", BlendStabilizer),
+    ("admittance", AdmittanceStabilizer),
+    ("dcm", DcmStabilizer),
+):
+    STABILIZERS.register(_name)(_kind)

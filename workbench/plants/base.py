@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
+from mypy_extensions import mypyc_attr
 
 from controllers.registry import Registry
 from controllers.types import Command, Observation, Pose2
@@ -24,6 +25,7 @@ class FallStatus:
     reason: str = ""
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)  # subclassed by interpreted stages
 class Plant(ABC):
     """A simulated biped, advanced one control cycle at a time.
 

@@ -103,6 +103,7 @@ def mjcf_from_urdf(robot: RobotDescription, params: MujocoParams, fixed_base: bo
         params: the plant's parameters (time step, friction, servo gains).
         fixed_base: keep the root link fixed to the world (for a servo's step response).
     """
+    assert robot.urdf is not None, f"robot {robot.name!r} has no URDF"
     text = Path(robot.urdf).read_text()
     start = text.index("<robot")
     end = text.index(">", start) + 1
@@ -118,7 +119,9 @@ def mjcf_from_urdf(robot: RobotDescription, params: MujocoParams, fixed_base: bo
     option.set("integrator", "implicitfast")
     option.set("cone", params.cone)
     world = root.find("worldbody")
+    assert world is not None, "MuJoCo's URDF compiler wrote no worldbody"
     trunk = world.find("body")
+    assert trunk is not None, "MuJoCo's URDF compiler wrote no body"
     if not fixed_base:
         free = ET.Element("freejoint", {"name": "root"})
         trunk.insert(0, free)
@@ -153,7 +156,6 @@ def root_body(model: Any) -> int:
     return next(b for b in range(1, model.nbody) if model.body_parentid[b] == 0)
 
 
-@PLANTS.register("mujoco")
 class MujocoPlant(Plant):
     """The robot's URDF in MuJoCo: position-servoed joints, measured COM, CoP and contacts."""
 
@@ -396,3 +398,8 @@ class MujocoPlant(Plant):
 
     def stats(self) -> dict[str, Any]:
         return {"max_trunk_tilt_deg": round(math.degrees(self.max_tilt_rad), 3)}
+
+
+# registered after their definitions, not by a class decorator: a decorated class is not a native
+# class when this module is compiled (workbench compile)
+PLANTS.register("mujoco")(MujocoPlant)

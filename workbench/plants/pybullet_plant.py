@@ -131,7 +131,6 @@ def quat_to_matrix(quat: tuple[float, float, float, float]) -> tuple[float, ...]
     )  # fmt: skip
 
 
-@PLANTS.register("pybullet")
 class PybulletPlant(Plant):
     """The robot's URDF in PyBullet: position-servoed joints, measured COM, CoP and contacts."""
 
@@ -398,3 +397,8 @@ class PybulletPlant(Plant):
 
     def close(self) -> None:
         self._bullet.close()
+
+
+# registered after their definitions, not by a class decorator: a decorated class is not a native
+# class when this module is compiled (workbench compile)
+PLANTS.register("pybullet")(PybulletPlant)

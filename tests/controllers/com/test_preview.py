@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from controllers.base import ComposedLocomotion
+from controllers.base import ComposedLocomotion, FootstepStage, NoParams
 from controllers.com.frames import moved
 from controllers.com.preview import PreviewControl, PreviewParams, preview_gains
 from controllers.footstep.virtual_rail import VirtualRail
@@ -229,11 +229,15 @@ def test_momentum_offset_shifts_the_command_not_the_plan(mighty):
     assert shifted.p_world_zmp[1] - plain.p_world_zmp[1] == pytest.approx(-0.006, abs=1e-12)
 
 
-class _Recorder:
+class _Recorder(FootstepStage):
     """A footstep lookahead that records the stance it is asked from and steps 0.1 m forward."""
 
-    def __init__(self) -> None:
+    def __init__(self, robot) -> None:
+        super().__init__(NoParams(), robot, 0.001)
         self.asked: list[tuple[Pose2, Pose2]] = []
+
+    def plan(self, obs, goal, view):
+        raise AssertionError("the lookahead is only asked to predict")
 
     def predict(self, left: Pose2, right: Pose2) -> FootstepPlan:
         self.asked.append((left, right))
@@ -252,7 +256,7 @@ def test_predictions_are_asked_and_placed_in_the_footstep_stage_world(mighty):
     measured = Pose2(placed.x + 0.02, placed.y - 0.03, placed.yaw + 0.1)
     field = "T_world_left" if support is Foot.LEFT else "T_world_right"
     obs = dataclasses.replace(obs, **{field: measured})
-    recorder = _Recorder()
+    recorder = _Recorder(mighty)
     com.lookahead = recorder
     knots = com.reference_knots(obs, obs.t)
     assert len(recorder.asked) >= 2
