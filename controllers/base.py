@@ -28,7 +28,7 @@ class NoParams:
     """A stage without parameters."""
 
 
-@mypyc_attr(allow_interpreted_subclasses=True)  # subclassed by interpreted stages
+@mypyc_attr(allow_interpreted_subclasses=True)  # its subclasses may be interpreted (workbench compile)
 class Stage(ABC):  # noqa: B024 - a base with no abstract method of its own
     """Shared base of all stages: parameters, robot, cycle and per-cycle sub-timings."""
 
@@ -88,7 +88,7 @@ class PlacedFeet:
         return self._poses[Foot.RIGHT]
 
 
-@mypyc_attr(allow_interpreted_subclasses=True)  # subclassed by interpreted stages
+@mypyc_attr(allow_interpreted_subclasses=True)  # its subclasses may be interpreted (workbench compile)
 class FootstepStage(Stage):
     """Discrete stage: which foot steps next, and where."""
 
@@ -122,7 +122,7 @@ class FootstepStage(Stage):
         return None
 
 
-@mypyc_attr(allow_interpreted_subclasses=True)  # subclassed by interpreted stages
+@mypyc_attr(allow_interpreted_subclasses=True)  # its subclasses may be interpreted (workbench compile)
 class ComStage(Stage):
     """Continuous stage: the ZMP and COM reference and the swing-foot motion."""
 
@@ -141,7 +141,7 @@ class ComStage(Stage):
         """
 
 
-@mypyc_attr(allow_interpreted_subclasses=True)  # subclassed by interpreted stages
+@mypyc_attr(allow_interpreted_subclasses=True)  # its subclasses may be interpreted (workbench compile)
 class LocomotionStage(Stage):
     """Observation, goal and the stabilizer's COM state in, command out, every cycle."""
 
@@ -184,7 +184,7 @@ class ComposedLocomotion(LocomotionStage):
         return {**self.footstep.stats(), **self.com.stats()}
 
 
-@mypyc_attr(allow_interpreted_subclasses=True)  # subclassed by interpreted stages
+@mypyc_attr(allow_interpreted_subclasses=True)  # its subclasses may be interpreted (workbench compile)
 class IkStage(Stage):
     """Whole-body inverse kinematics: command in, joint position targets out."""
 

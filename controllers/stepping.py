@@ -307,7 +307,7 @@ class Stepping:
         }
 
 
-@mypyc_attr(allow_interpreted_subclasses=True)  # subclassed by interpreted stages
+@mypyc_attr(allow_interpreted_subclasses=True)  # its subclasses may be interpreted (workbench compile)
 @dataclass(frozen=True)
 class SteppingParams:
     """Parameters of the stepping lifecycle, for a stepping stage's parameters to inherit."""
@@ -337,7 +337,7 @@ class SteppingParams:
     )
 
 
-@mypyc_attr(allow_interpreted_subclasses=True)  # subclassed by interpreted stages
+@mypyc_attr(allow_interpreted_subclasses=True)  # its subclasses may be interpreted (workbench compile)
 class SteppingComStage(ComStage):
     """A COM stage that steps: the lifecycle here, the stage's law in a few hooks.
 

@@ -16,7 +16,7 @@ class IkModelError(ParameterError):
     """The robot description has no full model usable by the IK."""
 
 
-@mypyc_attr(allow_interpreted_subclasses=True)  # subclassed by interpreted stages
+@mypyc_attr(allow_interpreted_subclasses=True)  # its subclasses may be interpreted (workbench compile)
 @dataclass(frozen=True)
 class IkTaskParams:
     """Task weights and reset settings common to the IK stages (``placo``, ``lm``)."""

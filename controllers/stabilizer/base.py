@@ -47,7 +47,7 @@ from controllers.types import Command, ComState, Foot, Observation, wrap_angle
 from robots import RobotDescription
 
 
-@mypyc_attr(allow_interpreted_subclasses=True)  # subclassed by interpreted stages
+@mypyc_attr(allow_interpreted_subclasses=True)  # its subclasses may be interpreted (workbench compile)
 @dataclass(frozen=True)
 class StabilizerParams:
     """Parameters every stabilizer kind has: the two-worlds mapping and the momentum compensation."""
@@ -85,7 +85,7 @@ class StabilizerParams:
     )
 
 
-@mypyc_attr(allow_interpreted_subclasses=True)  # subclassed by interpreted stages
+@mypyc_attr(allow_interpreted_subclasses=True)  # its subclasses may be interpreted (workbench compile)
 class Stabilizer(Stage):
     """Closes the loop on the measured state, the same for every locomotion stage.
 

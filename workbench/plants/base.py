@@ -25,7 +25,7 @@ class FallStatus:
     reason: str = ""
 
 
-@mypyc_attr(allow_interpreted_subclasses=True)  # subclassed by interpreted stages
+@mypyc_attr(allow_interpreted_subclasses=True)  # its subclasses may be interpreted (workbench compile)
 class Plant(ABC):
     """A simulated biped, advanced one control cycle at a time.
 
