@@ -1,13 +1,14 @@
 """``workbench compile``: the control cycle's hot modules compiled with mypyc, in place, or removed again.
 
-The modules of :data:`MODULES` are those a cycle spends its Python time in: the swing foot,
-the geometry, the stage bases, the two worlds, the stepping lifecycle, the ``zmp-stepping``
-law, the stabilizer, the PlaCo IK and the plants' reading. They type-check under mypy, and
-mypyc compiles them into one shared library (``controllers/cycle__mypyc``) with an extension
-module beside each source, which Python then imports in its place. The traces are those of
-the sources, bit for bit (``tests/test_compiled_cycle.py``; ``docs/design/speed.md`` gives
-the figures). The build records its sources' hashes; :mod:`controllers.compiled` runs the
-sources again, with a warning, once one of them changes.
+The modules of :data:`MODULES` are those a cycle spends its Python time in: the per-cycle
+types, the swing foot, the geometry, the stage bases, the two worlds, the stepping lifecycle,
+the ``zmp-stepping`` law, the stabilizer, the PlaCo IK and the plants' reading. They
+type-check under mypy, and mypyc compiles them into one shared library
+(``controllers/cycle__mypyc``) with an extension module beside each source, which Python then
+imports in its place. The traces are those of the sources, bit for bit
+(``tests/workbench/test_compile.py``; ``docs/design/speed.md`` gives the figures). The build
+records its sources' hashes; :mod:`controllers.compiled` runs the sources again, with one
+line on stderr, once one of them changes.
 
 Needs the ``compiled`` extra (mypy, setuptools) and a C compiler.
 """
@@ -25,6 +26,7 @@ from controllers import compiled
 from workbench.errors import RunError
 
 MODULES = (
+    "controllers.types",
     "controllers.swing",
     "controllers.geometry",
     "controllers.com.frames",

@@ -13,6 +13,7 @@ import pytest
 mujoco = pytest.importorskip("mujoco")
 pytest.importorskip("placo")
 
+from controllers.types import Command, Phase  # noqa: E402
 from robots import get_robot  # noqa: E402
 from tests.conftest import needs_example_robot_data  # noqa: E402
 from workbench.config import load_config  # noqa: E402
@@ -63,6 +64,18 @@ def test_a_contact_time_constant_below_twice_the_step_is_refused():
         build_stages(load_config(None, [*STAND, "plant.contact_time_constant=0.0015"]))
 
 
+def _standing(obs) -> Command:
+    """The command of a robot standing where ``obs`` has it (the plants read only the joint targets)."""
+    return Command(
+        Phase.DOUBLE,
+        obs.p_world_com,
+        (0.0, 0.0, 0.0),
+        obs.p_world_com[:2],
+        obs.T_world_left,
+        obs.T_world_right,
+    )
+
+
 def test_standing_the_cop_is_under_the_com_and_the_force_is_the_weight():
     """Holding the standing posture 1 s: the measured CoP sits under the COM, the feet carry the weight."""
     config = load_config(None, STAND)
@@ -71,7 +84,7 @@ def test_standing_the_cop_is_under_the_com_and_the_force_is_the_weight():
         obs = plant.reset(*initial_stance(config))
         targets = plant._q_target_prev.copy()
         for _ in range(1000):
-            obs = plant.step(None, targets)
+            obs = plant.step(_standing(obs), targets)
         assert not plant.fall.fell
         assert obs.contact_left and obs.contact_right
         assert plant.total_normal_force == pytest.approx(plant.weight_n, rel=0.02)
@@ -110,13 +123,13 @@ def test_the_normal_forces_read_at_once_are_mujocos_own(settings):
     config = load_config(None, [*STAND, *settings])
     plant, _, _, _ = build_stages(config)
     try:
-        plant.reset(*initial_stance(config))
+        command = _standing(plant.reset(*initial_stance(config)))
         targets = plant._q_target_prev.copy()
         f6 = np.zeros(6)
         compared = 0
         for k in range(300):
             targets[0] = plant._q_target_prev[0] + 0.05 * math.sin(0.05 * k)  # a hip sways
-            plant.step(None, targets)
+            plant.step(command, targets)
             data = plant.data
             if not data.ncon:
                 continue
