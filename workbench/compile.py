@@ -1,9 +1,9 @@
 """``workbench compile``: the control cycle's hot modules compiled with mypyc, in place, or removed again.
 
 The modules of :data:`MODULES` are those a cycle spends its Python time in: the per-cycle
-types, the swing foot, the geometry, the stage bases, the two worlds, the stepping lifecycle,
-the ``zmp-stepping`` law, the stabilizer, the PlaCo IK and the plants' reading. They
-type-check under mypy, and mypyc compiles them into one shared library
+types, the swing foot, the geometry, the footstep stage, the stage bases, the two worlds, the
+stepping lifecycle, the ``zmp-stepping`` law, the stabilizer, the PlaCo IK and the plants'
+reading. They type-check under mypy, and mypyc compiles them into one shared library
 (``controllers/cycle__mypyc``) with an extension module beside each source, which Python then
 imports in its place. The traces are those of the sources, bit for bit
 (``tests/workbench/test_compile.py``; ``docs/design/speed.md`` gives the figures). The build
@@ -30,6 +30,7 @@ MODULES = (
     "controllers.swing",
     "controllers.geometry",
     "controllers.com.frames",
+    "controllers.footstep.virtual_rail",
     "controllers.base",
     "controllers.stepping",
     "controllers.com.zmp_stepping",

@@ -91,8 +91,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.base import FootstepStage
+from controllers.footstep.params import VirtualRailParams
 from controllers.geometry import contains, halfplanes, is_convex_ccw, project, shrunk_sole, support_polygon
-from controllers.params import ParameterError, param
+from controllers.params import ParameterError
 from controllers.registry import FOOTSTEP_STAGES
 from controllers.swing import reach_interval
 from controllers.types import Foot, FootstepPlan, Observation, Pose2, SteppingView, mid_pose, wrap_angle
@@ -144,70 +145,6 @@ class SwingReach:
         )
 
 
-@dataclass(frozen=True)
-class VirtualRailParams:
-    """Parameters of the virtual-rail footstep stage."""
-
-    rail_half_width: float | None = param(
-        None, "m", "half stance width w of the rails (3)-(6); default: the robot's", gt=0.0
-    )
-    region: tuple[tuple[float, float], ...] | None = param(
-        None,
-        "m",
-        "allowable positions of the left foot in the right foot's frame, a convex polygon "
-        "[[x, y], ...] counter-clockwise (mirrored for the right foot); default: the robot's",
-    )
-    region_yaw: tuple[float, float] | None = param(
-        None,
-        "deg",
-        "allowable yaw [min, max] of the left foot relative to the right foot "
-        "(mirrored for the right foot); default: the robot's",
-    )
-    goal_tolerance: float = param(
-        0.002, "m", "a foot this close to its rail end (and within goal_tolerance_yaw) has arrived", gt=0.0
-    )
-    goal_tolerance_yaw: float = param(1.0, "deg", "yaw tolerance of arrival", gt=0.0)
-    samples: int = param(48, "-", "rail samples tested at once in the search for the largest s", ge=2)
-    refine: int = param(8, "-", "bisection steps refining s after the sampled search", ge=0)
-    stance_deadband: float = param(
-        0.001, "m", "a foot on the ground re-anchors the rails after moving this far", ge=0.0
-    )
-    stance_deadband_yaw: float = param(0.5, "deg", "yaw dead band of re-anchoring", ge=0.0)
-    time_aware: bool = param(
-        False, "-", "shrink the region to the targets the capture point can still reach by touchdown"
-    )
-    reach_margin: float = param(
-        0.005, "m", "time-aware region: the ZMP is assumed this far inside the support sole", ge=0.0
-    )
-    swing_max_acceleration: float = param(
-        10.0,
-        "m/s^2",
-        "time-aware region: the swing foot's acceleration bound per horizontal axis",
-        gt=0.0,
-    )
-    swing_max_yaw_acceleration: float = param(
-        1500.0, "deg/s^2", "time-aware region: the swing foot's yaw-acceleration bound", gt=0.0
-    )
-    freeze_time: float = param(
-        0.0,
-        "s",
-        "the swing target stops moving this long before touchdown (0: re-evaluated to the end)",
-        ge=0.0,
-    )
-    capture_step: bool = param(
-        False,
-        "-",
-        "standing, step when the capture point leaves the soles' hull (a push), to where it goes",
-    )
-    capture_step_time: float = param(0.35, "s", "a capture step's time from its start to touchdown", gt=0.0)
-    capture_margin: float = param(
-        0.01,
-        "m",
-        "a capture step is due once the capture point leaves both soles' hull shrunk by this",
-        ge=0.0,
-    )
-
-
 class StepRegion:
     """Allowable stepping region of a swing foot in its support foot's frame.
 
@@ -224,9 +161,9 @@ class StepRegion:
         lo, hi = yaw_range
         if not lo < hi:
             raise ParameterError(f"region_yaw {tuple(math.degrees(a) for a in yaw_range)}: needs min < max")
-        self.polygon = tuple(tuple(map(float, v)) for v in polygon)
+        self.polygon: tuple[tuple[float, float], ...] = tuple((float(v[0]), float(v[1])) for v in polygon)
         self.yaw_range = (float(lo), float(hi))
-        rows = np.array(halfplanes(self.polygon))
+        rows: np.ndarray = np.array(halfplanes(self.polygon))
         self.A = rows[:, :2].copy()
         self.b = rows[:, 2].copy()
         self.b_tol = self.b[:, None] + 1e-12
@@ -250,7 +187,6 @@ class StepRegion:
         return self.contains(x, y, tol) and lo - tol <= yaw <= hi + tol
 
 
-@FOOTSTEP_STAGES.register("virtual-rail")
 class VirtualRail(FootstepStage):
     """The paper's discrete controller: next footstep on virtual rails, largest s wins."""
 
@@ -500,6 +436,7 @@ class VirtualRail(FootstepStage):
         self._update_anchors(obs, swing_latched)
         self._goal = goal
         left, right = self._anchor
+        assert left is not None and right is not None, "a footstep plan before the feet were seen"
         was_standing, self._was_standing = self._was_standing, False
         if self._capture is not None:
             capture = self._capture_under_way(obs, view)
@@ -516,8 +453,9 @@ class VirtualRail(FootstepStage):
             return frozen
         self._frozen = None
         key = (goal, left, right, swing_latched)
-        if key == self._cache_key:
-            plan = self._cache_plan
+        cached = self._cache_plan
+        if key == self._cache_key and cached is not None:
+            plan = cached
         else:
             plan = self.decide(goal, left, right, swing_latched)
             self._cache_key, self._cache_plan = key, plan
@@ -527,15 +465,13 @@ class VirtualRail(FootstepStage):
             if xi is None:  # no COM stage state: the measured capture point
                 xi = self._capture_point(obs)
             stance = (left, right)
-            swing = plan.swing
+            swing, target = plan.swing, plan.T_world_target
+            assert swing is not None and target is not None  # the latched foot's plan
             # the COM stage's time is the last cycle's: from now on, one cycle less
             remaining = max(time_to_touchdown - self.dt, 0.0)
             box = self.reachable_box(stance[swing.other], swing, xi, remaining)
             reach = self.swing_reach(swing, stance[swing], remaining, view)
-            if not (
-                self.centre_in_box(stance[swing.other], plan.T_world_target, swing, box)
-                and reach.contains(plan.T_world_target)
-            ):
+            if not (self.centre_in_box(stance[swing.other], target, swing, box) and reach.contains(target)):
                 self.constrained += 1
                 plan = self.decide(goal, left, right, swing, capture=(xi, remaining), reach=reach)
         if swing_latched is not None:
@@ -580,8 +516,10 @@ class VirtualRail(FootstepStage):
         if not self._capture_due and view.time_to_touchdown == self._capture_time:
             return capture  # the rails' step still due: the COM stage has not taken it yet
         self._capture_due = True
+        assert capture is not None and capture.swing is not None
         foot = capture.swing
         support = self._anchor[foot.other]
+        assert support is not None
         remaining = max(view.time_to_touchdown - self.dt, 0.0)
         target, _ = self.capture_target(support, foot, self._capture_point(obs), remaining)
         self._capture = FootstepPlan(foot, target, 0.0)
@@ -676,7 +614,7 @@ class VirtualRail(FootstepStage):
         if swing_latched is None:
             if self._arrived(left, ends[0]) and self._arrived(right, ends[1]):
                 return FootstepPlan(None, None, 1.0, standing=True)
-            candidates = (Foot.LEFT, Foot.RIGHT)
+            candidates: tuple[Foot, ...] = (Foot.LEFT, Foot.RIGHT)
         else:
             candidates = (swing_latched,)
         options = []
@@ -713,3 +651,8 @@ class VirtualRail(FootstepStage):
         options.sort(key=lambda o: (round(o[0], 9), o[1]), reverse=True)
         s, _, foot, target = options[0]
         return FootstepPlan(foot, target, s)
+
+
+# registered after its definition, not by a class decorator: a decorated class is not a native
+# class when this module is compiled (workbench compile)
+FOOTSTEP_STAGES.register("virtual-rail")(VirtualRail)
