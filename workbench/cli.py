@@ -53,6 +53,7 @@ def _print_summary(summary: dict, out: Path) -> None:
             f"  control      {t['control']['median']:.1f} us median without the physics step"
             f" ({t['physics']['median']:.1f} us, ratio {ratio:.2f});"
             f" stabilizer {t['stabilizer']['median']:.1f} us, IK {t['ik']['median']:.1f} us"
+            f" ({'compiled' if summary.get('control_cycle') == 'compiled' else 'interpreted'} cycle)"
         )
     print(f"  speed        {summary['real_time_factor']}x real time ({summary['wall_time_s']:.2f} s wall)")
     print(f"  written to   {out}")

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from controllers import compiled
 from controllers.types import Pose2, wrap_angle
 from workbench.loop import REACH_TOLERANCE_DEG, REACH_TOLERANCE_M, TRACE_COLUMNS, RunResult
 
@@ -101,6 +102,7 @@ def summarize(result: RunResult, config: Any) -> dict[str, Any]:
         "locomotion": config.locomotion_kind,
         "stabilizer": config.stabilizer.kind,
         "profile": config.profile,
+        "control_cycle": compiled.STATE,  # compiled (workbench compile) or from the sources
         "plant": config.plant.kind,
         "ik": config.ik.kind,
         "robot": config.robot.name,

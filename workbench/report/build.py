@@ -51,6 +51,7 @@ def _env_table(env: dict | None, title: str) -> tables.Table:
         ("load average (1, 5, 15 min)", ", ".join(str(x) for x in env.get("load_average", []))),
         ("platform", str(env.get("platform"))),
         ("Python", str(env.get("python"))),
+        ("control cycle", str(env.get("control_cycle", "not recorded"))),
     ]
     rows += [(name, version) for name, version in env.get("libraries", {}).items()]
     return tables.Table(title, ("item", "value"), tuple(rows))

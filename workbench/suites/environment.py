@@ -12,6 +12,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from controllers import compiled
 from workbench import __version__
 
 LIBRARIES = (
@@ -88,7 +89,8 @@ def blas() -> str:
 
 
 def environment() -> dict[str, Any]:
-    """Workbench version and commit, date, host, CPU, BLAS kernels, load, Python and library versions."""
+    """Workbench version and commit, date, host, CPU, BLAS kernels, load, Python, library versions and
+    whether the control cycle runs compiled."""
     try:
         load = [round(x, 2) for x in os.getloadavg()]
     except OSError:
@@ -105,4 +107,5 @@ def environment() -> dict[str, Any]:
         "platform": platform.platform(),
         "python": sys.version.split()[0],
         "libraries": library_versions(),
+        "control_cycle": compiled.STATE,  # compiled (workbench compile), interpreted, absent or why stale
     }

@@ -18,6 +18,20 @@ def test_the_environment_names_numpys_blas_and_its_kernels():
     assert "kernels" in blas and "unknown" not in blas, blas
 
 
+def test_the_environment_and_a_run_summary_say_whether_the_cycle_ran_compiled(tmp_path):
+    """A bench session's environment and a run's summary.json record the control cycle's state."""
+    import json
+
+    from controllers import compiled
+    from workbench.cli import main
+
+    assert environment()["control_cycle"] == compiled.STATE
+    out = tmp_path / "run"
+    args = ["run", "paper_a", "--set", "plant.kind=lipm", "--set", "scenario.duration=0.2", "--no-plots"]
+    assert main([*args, "--out", str(out)]) == 0
+    assert json.loads((out / "summary.json").read_text())["control_cycle"] == compiled.STATE
+
+
 @pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64"), reason="x86-64 OpenBLAS kernel names")
 def test_forced_kernels_are_the_ones_recorded():
     """With OPENBLAS_CORETYPE set (to compare outcomes across machines point by point), the record
