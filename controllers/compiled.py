@@ -39,6 +39,11 @@ def python_tag() -> str:
     return _EXTENSION
 
 
+def manifest_path(root: Path = ROOT) -> Path:
+    """Where the build of the tree at ``root`` records its sources."""
+    return root / MANIFEST.relative_to(ROOT)
+
+
 def extension_modules(root: Path = ROOT) -> dict[str, Path]:
     """Module name -> source path of every extension module beside a source, under the packages."""
     found = {}
@@ -58,16 +63,15 @@ def check(root: Path = ROOT, environ: Mapping[str, str] = os.environ) -> tuple[s
     ``sources`` maps each module to import from its source instead (empty when compiled).
     """
     extensions = extension_modules(root)
-    manifest_path = root / MANIFEST.relative_to(ROOT)
     if not extensions:
         return "absent", {}
     if environ.get(INTERPRETED, "") not in ("", "0"):
         return "interpreted", extensions
     try:
-        manifest = json.loads(manifest_path.read_text())
+        manifest = json.loads(manifest_path(root).read_text())
         recorded = manifest["sources"]
     except (OSError, ValueError, KeyError, TypeError):
-        return f"the compiled modules have no manifest ({manifest_path.name})", extensions
+        return f"the compiled modules have no manifest ({MANIFEST.name})", extensions
     if manifest.get("python") != python_tag():
         return f"the build is for another Python ({manifest.get('python')})", extensions
     unrecorded = sorted(set(extensions) - set(recorded))

@@ -179,7 +179,7 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 
 def _print_tallies(rows: list[dict]) -> None:
-    from workbench.suites.stats import success_interval
+    from workbench.suites.stats import interval_text
     from workbench.suites.tally import tally
 
     print(
@@ -189,8 +189,7 @@ def _print_tallies(rows: list[dict]) -> None:
     for t in tally(rows):
         wall = f"{t.median_wall_s:.2f} s" if t.median_wall_s is not None else "-"
         cp = f"{1e3 * t.cp_error_max_m:.1f} mm" if t.cp_error_max_m is not None else "-"
-        lo, hi = success_interval(t.successes, t.runs) if t.runs else (0.0, 1.0)
-        interval = f"{100 * lo:.1f}-{100 * hi:.1f}%"
+        interval = interval_text(t.successes, t.runs)
         print(
             f"  {t.stack:18s} {t.plant:10s} {t.runs:5d} {100 * t.success_rate:7.1f}% {interval:>13s} "
             f"{t.fell:5d} {t.stalled:7d} {t.failed:6d} {cp:>10s} {wall:>9s}"

@@ -67,26 +67,21 @@ def _source(module: str, root: Path) -> Path:
     return root / (module.replace(".", "/") + ".py")
 
 
-def _built_files(root: Path) -> list[Path]:
-    """The extension modules of the build (those of MODULES and the shared library)."""
-    suffix = compiled.python_tag()
-    files = [_source(m, root).with_name(m.rsplit(".", 1)[-1] + suffix) for m in MODULES]
-    files.append(root / (GROUP.replace(".", "/") + "__mypyc" + suffix))
-    return [f for f in files if f.exists()]
-
-
 def clean(root: Path = compiled.ROOT) -> list[Path]:
-    """Remove the build (its extension modules and manifest); the files removed."""
-    removed = _built_files(root)
-    for path in compiled.extension_modules(root).values():  # any other stray extension module
-        ext = path.with_suffix("").with_name(path.stem + compiled.python_tag())
-        if ext not in removed:
-            removed.append(ext)
-    manifest = root / compiled.MANIFEST.relative_to(compiled.ROOT)
-    if manifest.exists():
-        removed.append(manifest)
+    """Remove the build: every extension module beside a source, the shared library, the manifest.
+
+    Returns:
+        The files removed.
+    """
+    suffix = compiled.python_tag()
+    removed = [source.with_name(source.stem + suffix) for source in compiled.extension_modules(root).values()]
+    removed += [
+        path
+        for path in (root / (GROUP.replace(".", "/") + "__mypyc" + suffix), compiled.manifest_path(root))
+        if path.exists()
+    ]
     for path in removed:
-        path.unlink(missing_ok=True)
+        path.unlink()
     return removed
 
 
@@ -124,7 +119,7 @@ def build(root: Path = compiled.ROOT, log_dir: Path | None = None) -> tuple[floa
         "group": GROUP,
         "sources": {m: compiled.source_hash(_source(m, root)) for m in MODULES},
     }
-    (root / compiled.MANIFEST.relative_to(compiled.ROOT)).write_text(json.dumps(manifest, indent=2) + "\n")
+    compiled.manifest_path(root).write_text(json.dumps(manifest, indent=2) + "\n")
     return time.perf_counter() - start, log
 
 

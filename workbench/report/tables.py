@@ -27,10 +27,10 @@ from workbench.suites.stats import (
     SIGNIFICANCE,
     PairedOutcomes,
     holm,
+    interval_text,
     paired_outcomes,
-    success_interval,
 )
-from workbench.suites.tally import Tally, tally
+from workbench.suites.tally import tally
 from workbench.suites.worker import FAILED_OUTCOMES
 
 BASELINE_STACK = "rail-zmp"
@@ -121,14 +121,6 @@ def shifted_geometric_mean(values: Sequence[float], shift: float) -> float:
     return 0.0 if abs(sgm) < 1e-12 * max(shift, 1.0) else sgm
 
 
-def _interval(t: Tally) -> str:
-    """The Wilson interval of a tally's success rate, in percent ("-" without runs)."""
-    if not t.runs:
-        return "-"
-    lo, hi = success_interval(t.successes, t.runs)
-    return f"{100 * lo:.1f}-{100 * hi:.1f}%"
-
-
 def _p(value: float) -> str:
     """A p-value in a table or a sentence: two significant digits."""
     return "1" if value >= 1.0 else f"{value:.2g}"
@@ -142,8 +134,8 @@ def success_table(suite: SuiteData) -> Table:
         cp = "-" if t.cp_error_max_m is None else f"{1e3 * t.cp_error_max_m:.1f}"
         rows.append(
             (
-                t.stack, t.plant, str(t.runs), f"{100 * t.success_rate:.1f}%", _interval(t), str(t.fell),
-                str(t.stalled), str(t.failed), cp,
+                t.stack, t.plant, str(t.runs), f"{100 * t.success_rate:.1f}%",
+                interval_text(t.successes, t.runs), str(t.fell), str(t.stalled), str(t.failed), cp,
             )
         )  # fmt: skip
     return Table(
@@ -533,9 +525,10 @@ def findings(suite: SuiteData) -> tuple[str, ...]:
         base = next((t for t in ts if t.stack == BASELINE_STACK), None)
         for t in ts:
             if base is not None and t is not base:
+                ci, base_ci = interval_text(t.successes, t.runs), interval_text(base.successes, base.runs)
                 sentence = (
-                    f"On {plant}, {t.stack} {criterion} {t.successes}/{t.runs} ({_interval(t)}) where "
-                    f"{base.stack} {criterion} {base.successes}/{base.runs} ({_interval(base)})"
+                    f"On {plant}, {t.stack} {criterion} {t.successes}/{t.runs} ({ci}) where "
+                    f"{base.stack} {criterion} {base.successes}/{base.runs} ({base_ci})"
                 )
                 c, adjusted = paired.get((t.stack, plant), (None, 1.0))
                 if c is not None and c.only_stack + c.only_baseline:

@@ -46,6 +46,14 @@ def holm(p_values: Sequence[float]) -> list[float]:
     return adjusted
 
 
+def interval_text(successes: int, runs: int) -> str:
+    """The Wilson interval of ``successes / runs`` in percent, ``lo-hi%`` ("-" without runs)."""
+    if runs <= 0:
+        return "-"
+    lo, hi = success_interval(successes, runs)
+    return f"{100 * lo:.1f}-{100 * hi:.1f}%"
+
+
 @dataclass(frozen=True)
 class PairedOutcomes:
     """Two stacks on the grid points both ran (one plant): where they differ, and McNemar's p-value."""
@@ -102,5 +110,5 @@ def paired_outcomes(
         baseline_successes=sum(b[p] for p in points),
         only_stack=only_a,
         only_baseline=only_b,
-        p_value=min(1.0, p_value),
+        p_value=p_value,
     )
