@@ -32,6 +32,7 @@ and the joints every ``keyframe_period``, in the ``pybullet`` plant's convention
 from __future__ import annotations
 
 import math
+import tempfile
 import time
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
@@ -107,12 +108,13 @@ def mjcf_from_urdf(robot: RobotDescription, params: MujocoParams, fixed_base: bo
     text = Path(robot.urdf).read_text()
     start = text.index("<robot")
     end = text.index(">", start) + 1
-    with silenced_fds():
+    # a folder of this call's own: a fixed name under /tmp was shared by the processes of a
+    # parallel bench (or test run), which read each other's models
+    with silenced_fds(), tempfile.TemporaryDirectory(prefix="workbench-mjcf-") as folder:
         compiled = mujoco.MjModel.from_xml_string(text[:end] + COMPILER + text[end:])
-        path = Path(f"/tmp/workbench-{robot.name}-{id(params)}.xml")
+        path = Path(folder) / f"{robot.name}.xml"
         mujoco.mj_saveLastXML(str(path), compiled)
-    root = ET.fromstring(path.read_text())
-    path.unlink(missing_ok=True)
+        root = ET.fromstring(path.read_text())
     option = ET.SubElement(root, "option")
     option.set("timestep", repr(params.dt))
     option.set("iterations", str(params.solver_iterations))
