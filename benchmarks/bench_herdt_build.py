@@ -5,7 +5,9 @@ window reference, ``build_qp``, the warm start) timed per part on ``lipm`` over 
 scenarios, by wrapping each part for the run (the stage itself is unchanged). Printed per
 re-planning period: each part's median and p99 over the solves, and the whole build's. At
 the default 0.1 s the same numpy calls take several times as long as re-planning every cycle:
-a solve comes after 99 cycles of other work, its code and data cold.
+a solve comes after 99 cycles of other work, its code and data cold. The parts are timed on
+the Python sources (``WORKBENCH_INTERPRETED=1``, set here): a compiled stage calls them directly,
+past the wrappers.
 
     python benchmarks/bench_herdt_build.py [--replan 0.1 0.001] [--solver daqp]
 """
@@ -13,15 +15,17 @@ a solve comes after 99 cycles of other work, its code and data cold.
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from collections import defaultdict
 
 import numpy as np
 
-import controllers.mpc.herdt.stage as stage
-from workbench.config import load_config
-from workbench.loop import simulate
-from workbench.paths import resolve_config
+os.environ["WORKBENCH_INTERPRETED"] = "1"  # before controllers is imported (the module docstring)
+import controllers.mpc.herdt.stage as stage  # noqa: E402
+from workbench.config import load_config  # noqa: E402
+from workbench.loop import simulate  # noqa: E402
+from workbench.paths import resolve_config  # noqa: E402
 
 SCENARIOS = ("paper_a", "paper_b", "paper_c")
 FUNCTIONS = ("preview_reference", "window_reference", "build_qp")  # module functions the stage calls

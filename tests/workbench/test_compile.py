@@ -12,16 +12,22 @@ from controllers import compiled
 from workbench import compile as build
 from workbench.cli import main
 
-RUNS = (("paper_a", "lipm", 4.0), ("paper_c", "pybullet", 2.0))
+# (scenario, plant, duration [s], overrides): rail-zmp on both plants, herdt-mpc re-planning every 10 ms
+RUNS = (
+    ("paper_a", "lipm", 4.0, []),
+    ("paper_c", "pybullet", 2.0, []),
+    ("paper_b", "lipm", 3.0, ["locomotion.kind=herdt-mpc", "locomotion.replan_period=0.01"]),
+)
 _TRACE = """
 import json, sys
 from workbench.config import load_config
 from workbench.loop import simulate
 from workbench.paths import resolve_config
 out = {}
-for scenario, plant, duration in json.loads(sys.argv[1]):
-    config = load_config(resolve_config(scenario), [f"plant.kind={plant}", f"scenario.duration={duration}"])
-    out[f"{scenario}-{plant}"] = simulate(config).trace.tolist()
+for scenario, plant, duration, extra in json.loads(sys.argv[1]):
+    overrides = [f"plant.kind={plant}", f"scenario.duration={duration}", *extra]
+    config = load_config(resolve_config(scenario), overrides)
+    out[f"{scenario}-{plant}-{len(extra)}"] = simulate(config).trace.tolist()
 print(json.dumps(out))
 """
 
@@ -40,11 +46,11 @@ def _traces(interpreted: bool) -> dict[str, np.ndarray]:
     compiled.STATE != "compiled", reason="the cycle is not compiled (run `workbench compile`)"
 )
 def test_the_compiled_cycle_gives_the_traces_of_the_sources():
-    """Compiled and interpreted, paper_a on lipm and paper_c on pybullet give equal traces, bit for bit."""
+    """Compiled and interpreted, rail-zmp (lipm, pybullet) and herdt-mpc (lipm): equal traces, bit for bit."""
     assert all(how == "compiled" for how in build.loaded_from().values() if how != "unavailable")
     assert build.loaded_from(("controllers.stepping",)) == {"controllers.stepping": "compiled"}
     fast, slow = _traces(interpreted=False), _traces(interpreted=True)
-    assert set(fast) == set(slow) == {f"{s}-{p}" for s, p, _ in RUNS}
+    assert set(fast) == set(slow) == {f"{s}-{p}-{len(extra)}" for s, p, _, extra in RUNS}
     for key in fast:
         assert fast[key].shape == slow[key].shape and len(fast[key]) > 1000
         np.testing.assert_array_equal(fast[key], slow[key], err_msg=key)

@@ -58,7 +58,7 @@ kept as ``tests/controllers/mpc/reference_qp.py``; the tests pin this one agains
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -104,7 +104,7 @@ class HerdtQp:
     zeta: float
     x0: np.ndarray | None = None  # warm start
     v_preview: np.ndarray | None = None  # (N, 2) [m/s], the previewed reference over the intervals
-    P_key: object = None
+    P_key: Hashable | None = None  # stands for P (the class docstring)
     P_factor: np.ndarray | None = None  # L^-1 with P = L L', when known
 
     @property
@@ -139,7 +139,9 @@ class HerdtQp:
         """Solver variables of jerks ``ux, uy`` and footstep positions ``fx, fy`` (:meth:`jerks` inverted)."""
         return self.variables_from_array(np.array((ux, uy)), fx, fy)
 
-    def variables_from_array(self, u: np.ndarray, fx: Sequence[float], fy: Sequence[float]) -> np.ndarray:
+    def variables_from_array(
+        self, u: np.ndarray, fx: Sequence[float] | np.ndarray, fy: Sequence[float] | np.ndarray
+    ) -> np.ndarray:
         """Solver variables of jerks ``u`` (2, N) and footstep positions ``fx, fy`` (:meth:`jerk_array`)."""
         z2 = self.zeta * self.zeta
         n, m = self.n_jerk, len(fx)
@@ -280,6 +282,7 @@ def build_qp(
     residuals = state[: 2 * n + 1]
     v0 = residuals[:n]
     if grid.window is not None and (k := len(grid.window.t_past)):
+        assert past_com is not None, "a velocity window reaching before now needs past_com"
         v0[:k] -= past_com(grid.window.t_past) / grid.window.window
     v0 -= v_ref
     # the soles: reference points (rotated sole centre, plus the pose when known), table rows
@@ -287,8 +290,8 @@ def build_qp(
     single_margin = margin if sole_margin is None else sole_margin
     b0, b1 = sole.x_max - single_margin, -sole.x_min - single_margin
     b2, b3 = sole.y_max - single_margin, -sole.y_min - single_margin
-    ref_points = []
-    table = []  # flat: (n_x, n_y, b) per row
+    ref_points: list[tuple[float, float]] = []
+    table: list[float] = []  # flat: (n_x, n_y, b) per row
     for f in plan.feet:
         c, s = math.cos(f.yaw), math.sin(f.yaw)
         pose = f.pose
@@ -348,7 +351,7 @@ def _transfer_rows(plan: SupportPlan, j: int, sole: Sole, margin: float) -> list
     det = mc * mc + ms * ms
     a, b = mc / det, ms / det
     bounds = (sole.x_max - margin, -(sole.x_min + margin), sole.y_max - margin, -(sole.y_min + margin))
-    out = []
+    out: list[float] = []
     for (nx, ny), bound in zip(((a, b), (-a, -b), (-b, a), (b, -a)), bounds, strict=True):
         for sole_ref, share in ((prev, s2), (foot, s1)):
             if sole_ref.pose is not None:
@@ -365,7 +368,7 @@ def _region_index(layout: tuple[tuple[int, int], ...], n: int, m: int, rows: int
     ``rows``: the region's rows per footstep.
     """
     nv = 2 * (n + m)
-    index = []
+    index: list[int] = []
     for k, (col, prev) in enumerate(layout):
         for i in range(rows):
             row = (k * rows + i) * nv
@@ -392,7 +395,7 @@ def _region_rows(
     if not (isinstance(region, tuple) and isinstance(region[0], tuple)):
         region = tuple(tuple(v) for v in region)
     left, right = _halfplane_rows(region)
-    layout = []
+    layout: list[tuple[int, int]] = []
     values: list[float] = []
     h: list[float] = []
     prev_pose, prev_yaw, prev_index = support_pose, None if support_pose is None else support_pose.yaw, 0
@@ -401,6 +404,7 @@ def _region_rows(
             break
         if step.known is None:
             hp = left if step.foot is Foot.LEFT else right
+            assert prev_yaw is not None, "a footstep to place without a support foot"
             c, s = math.cos(prev_yaw), math.sin(prev_yaw)
             if prev_pose is None:  # the previous foot is a variable too
                 layout.append((col[step.index], col[prev_index]))

@@ -8,6 +8,7 @@ import time
 from typing import Any
 
 import numpy as np
+from mypy_extensions import mypyc_attr
 
 from controllers.base import LocomotionStage, PlacedFeet
 from controllers.com.frames import moved
@@ -17,7 +18,7 @@ from controllers.mpc.herdt.buffers import _History, _Plan, _Ring, _Stats
 from controllers.mpc.herdt.params import HerdtMpcParams
 from controllers.mpc.herdt.problem import HerdtQp, build_qp, window_reference
 from controllers.mpc.herdt.reference import Reference, preview_reference
-from controllers.mpc.herdt.support import FootRef, StepPreview, SupportPlan
+from controllers.mpc.herdt.support import FootRef, Polygon, StepPreview, SupportPlan
 from controllers.mpc.herdt.terms import prepare_grid, prepare_pattern
 from controllers.mpc.prediction import advance
 from controllers.mpc.qp import QpOutcome, make_backend
@@ -39,7 +40,7 @@ PREPARED_HORIZON_MAX = 64
 """Longest horizon [samples] whose grids are prepared when the stage is built (memory: N^2 per grid)."""
 
 
-@LOCOMOTION_STAGES.register("herdt-mpc")
+@mypyc_attr(allow_interpreted_subclasses=True)
 class HerdtMpc(LocomotionStage):
     """Herdt et al. 2010 MPC: jerk LIPM, previewed footsteps as variables, velocity from the goal."""
 
@@ -167,10 +168,10 @@ class HerdtMpc(LocomotionStage):
                 plan, intervals, self.zeta, p.sampling_period, self._weights, self._windows[mode], terminal
             )
 
-        for hull in hulls:
-            feet = (FootRef(0.0, pose=pose),)
+        for standing in hulls:
+            feet: tuple[FootRef, ...] = (FootRef(0.0, pose=pose),)
             prepare(
-                SupportPlan(feet, (0,) * n, (-1,) * n, (1.0,) * n, (0,) * n, (hull,), ((0.0, 0.0),) * n),
+                SupportPlan(feet, (0,) * n, (-1,) * n, (1.0,) * n, (0,) * n, (standing,), ((0.0, 0.0),) * n),
                 STAND,
             )
         self._origin = 0
@@ -296,7 +297,7 @@ class HerdtMpc(LocomotionStage):
         """
         yaw = self._trunk_yaw
         if self.params.body_estimate == "stance":
-            if self._mode == WALK and self._target is not None:
+            if self._mode == WALK and self._target is not None and self._support_pose is not None:
                 stance = mid_pose(self._support_pose, self._target)
             else:
                 stance = obs.T_world_body
@@ -340,6 +341,11 @@ class HerdtMpc(LocomotionStage):
     @property
     def _touchdown_cycle(self) -> int:
         return self._origin + self._ds_cycles + self.k_ss
+
+    def _stance_pose(self) -> Pose2:
+        """The support foot's pose while walking (set when a step starts)."""
+        assert self._support_pose is not None, "a walking step without a support foot"
+        return self._support_pose
 
     # -- modes -------------------------------------------------------------------------
 
@@ -426,7 +432,7 @@ class HerdtMpc(LocomotionStage):
         lo, hi = self.yaw_range
         yaw_refs = ref.yaw_at(times)
         steps: list[StepPreview] = []
-        prev_yaw = self._support_pose.yaw
+        prev_yaw = self._stance_pose().yaw
         foot, other = self._swing, self._swing.other
         side = foot.side
         number = self._stats.touchdowns + 1
@@ -464,14 +470,15 @@ class HerdtMpc(LocomotionStage):
     def _support_plan(self, grid: list[int], steps: list[StepPreview]) -> SupportPlan:
         """What holds the ZMP at each walking sample (module docstring, :meth:`_support_layout`)."""
         foot, previous, share, hull, centre_u = self._support_plan_layout(grid, len(steps))
+        support = self._stance_pose()
         feet = (
-            FootRef(self._support_pose.yaw, pose=self._support_pose),
+            FootRef(support.yaw, pose=support),
             *(FootRef(step.yaw, pose=step.known, index=step.index) for step in steps),
         )
-        hulls = ()
+        hulls: tuple[Polygon, ...] = ()
         centre: tuple[tuple[float, float] | None, ...] = (None,) * len(grid)
         if hull[0] == 0:  # the current double support holds the first samples
-            hulls = (self._hull(self._support_pose, self.placed[self._swing]),)
+            hulls = (self._hull(support, self.placed[self._swing]),)
             if self.params.double_support == "transfer":
                 (x0, y0), (x1, y1) = self._transfer_ends()
                 centre = tuple(
@@ -556,7 +563,9 @@ class HerdtMpc(LocomotionStage):
         if not self.params.standing_centring:
             return np.zeros((len(intervals), 2))
         yaw = self._trunk_yaw
-        cx, cy = plan.centre[0]
+        centre = plan.centre[0]
+        assert centre is not None, "a standing plan centres its first sample"
+        cx, cy = centre
         return preview_reference(Pose2(c_x[0], c_y[0], yaw), Pose2(cx, cy, yaw), intervals, self.params).v
 
     def _hull(self, a: Pose2, b: Pose2) -> tuple[tuple[float, float], ...]:
@@ -570,7 +579,7 @@ class HerdtMpc(LocomotionStage):
 
     def _transfer_ends(self) -> tuple[tuple[float, float], tuple[float, float]]:
         """Where the ZMP reference of the current double support starts and ends (``_transfer_centre``)."""
-        end = self.sole_centre_world(self._support_pose)
+        end = self.sole_centre_world(self._stance_pose())
         start = self.sole_centre_world(self.placed[self._swing])
         if self._from_standing:
             start = (0.5 * (start[0] + end[0]), 0.5 * (start[1] + end[1]))
@@ -647,8 +656,8 @@ class HerdtMpc(LocomotionStage):
             u[:, :-1] = plan.u[:, 1:]
         else:
             u = np.array([plan.jerk((a + b) // 2) for a, b in zip([k, *grid[:-1]], grid, strict=True)]).T
-        footsteps, support = plan.footsteps, self._support_pose
-        poses = [footsteps.get(number, support) for number in qp.variables]
+        footsteps = plan.footsteps  # a footstep the plan lacks starts at the support foot
+        poses = [footsteps[number] if number in footsteps else self._stance_pose() for number in qp.variables]
         return qp.variables_from_array(u, [pose.x for pose in poses], [pose.y for pose in poses])
 
     def _solve(self, obs: Observation, goal: Pose2, k: int) -> None:
@@ -677,6 +686,7 @@ class HerdtMpc(LocomotionStage):
                     "time_us": round(outcome.solve_time_ns / 1e3, 2),
                 })  # fmt: skip
             return
+        assert outcome.x is not None and qp.v_preview is not None, "a solve found without a solution"
         poses = qp.footsteps(outcome.x)
         xdd0 = (qp.c_x[2], qp.c_y[2])
         self._plan = _Plan(grid, qp.intervals, self.zeta, xdd0, poses, qp.v_preview, outcome.x, qp.variables)
@@ -806,6 +816,7 @@ class HerdtMpc(LocomotionStage):
             touchdown=touchdown,
         )
         if touchdown:
+            assert swing is not None, "a touchdown without a swing foot"
             st.touchdowns += 1
             self.placed.put(swing, T_world_left if swing is Foot.LEFT else T_world_right)
             landed = Observation(
@@ -820,3 +831,8 @@ class HerdtMpc(LocomotionStage):
         """Advance the swing foot one cycle along (16); returns its pose, height, touchdown flag."""
         progress = (k + 1 - self._origin - self._ds_cycles) / self.k_ss
         return self._swing_foot.advance(target, time_left, progress)
+
+
+# registered after its definition, not by a class decorator: a decorated class is not a native
+# class when this module is compiled (workbench compile)
+LOCOMOTION_STAGES.register("herdt-mpc")(HerdtMpc)

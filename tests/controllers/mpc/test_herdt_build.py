@@ -12,6 +12,7 @@ from controllers.mpc.herdt.reference import preview_reference
 from controllers.mpc.herdt.stage import STAND
 from controllers.mpc.qp import make_backend
 from controllers.params import build_params
+from controllers.registry import LOCOMOTION_STAGES
 from controllers.types import ComState, Pose2
 from robots import get_robot
 from tests.controllers.mpc import reference_qp
@@ -72,20 +73,25 @@ def compare(stage: HerdtMpc, obs, goal: Pose2, k: int, coverage: Coverage) -> No
 
 @pytest.fixture
 def checked(monkeypatch):
-    """Every ``every``-th solve of any herdt-mpc stage is compared with the reference build first."""
+    """Every ``every``-th solve of any herdt-mpc stage is compared with the reference build first.
+
+    The registered stage is replaced by a subclass for the test (a compiled stage's methods
+    cannot be patched).
+    """
     coverage = Coverage()
-    solve = HerdtMpc._solve
     count = [0]
 
-    def checking_solve(self, obs, goal, k):
-        count[0] += 1
-        if count[0] % checking_solve.every == 0:
-            compare(self, obs, goal, k, coverage)
-        return solve(self, obs, goal, k)
+    class CheckedHerdtMpc(HerdtMpc):
+        every = 3
 
-    checking_solve.every = 3
-    monkeypatch.setattr(HerdtMpc, "_solve", checking_solve)
-    return checking_solve, coverage
+        def _solve(self, obs, goal, k):
+            count[0] += 1
+            if count[0] % self.every == 0:
+                compare(self, obs, goal, k, coverage)
+            return super()._solve(obs, goal, k)
+
+    monkeypatch.setitem(LOCOMOTION_STAGES._entries, "herdt-mpc", CheckedHerdtMpc)
+    return CheckedHerdtMpc, coverage
 
 
 @pytest.mark.parametrize(
@@ -127,7 +133,7 @@ def drive(goal: Pose2, t_stop: float, push=(0.0, 0.0), zmp_offset=(0.0, 0.0), **
     """Drive herdt-mpc on the lipm plant until ``t_stop`` with a push at 0.15 s and a CoP offset."""
     robot = get_robot("mighty")
     params = build_params(HerdtMpcParams, {"replan_period": 0.01, **settings}, "locomotion")
-    stage = HerdtMpc(params, robot, DT)
+    stage = LOCOMOTION_STAGES.get("herdt-mpc")(params, robot, DT)  # the checked subclass, in tests that ask
     plant = LipmPlant(LipmParams(), robot, DT)
     obs = plant.reset(Pose2(0.0, robot.rail_half_width, 0.0), Pose2(0.0, -robot.rail_half_width, 0.0))
     stage.reset(obs)
