@@ -3,7 +3,8 @@
 The modules of :data:`MODULES` are those a cycle spends its Python time in: the per-cycle
 types, the swing foot, the geometry, the footstep stage, the stage bases, the two worlds, the
 stepping lifecycle, the ``zmp-stepping`` law, the stabilizer, the PlaCo IK, the plants'
-reading, and ``herdt-mpc``'s stage, reference, QP build and prediction. They type-check under mypy, and mypyc compiles them into one shared library
+reading, the LIPM stepper, and ``herdt-mpc``'s stage, reference, QP build and prediction.
+They type-check under mypy, and mypyc compiles them into one shared library
 (``controllers/cycle__mypyc``) with an extension module beside each source, which Python then
 imports in its place. The traces are those of the sources, bit for bit
 (``tests/workbench/test_compile.py``; ``docs/design/speed.md`` gives the figures). The build
@@ -40,6 +41,7 @@ MODULES = (
     "controllers.stabilizer.damping",
     "controllers.ik.common",
     "controllers.ik.placo_ik",
+    "controllers.lipm",
     "controllers.mpc.prediction",
     "controllers.mpc.herdt.buffers",
     "controllers.mpc.herdt.reference",
