@@ -342,40 +342,46 @@ class PybulletPlant(Plant):
         (r0, _, _, rx), (r1, _, _, ry), (_, _, _, rz), _ = pin.updateFramePlacement(
             model, data, right
         ).homogeneous.tolist()
-        # contacts: CoP and feet in contact; any other link on the floor is a fall
-        force = [0.0, 0.0]
-        moment = [0.0, 0.0, 0.0, 0.0]  # sum fn x, fn y per foot
+        # contacts: CoP and feet in contact; any other link on the floor is a fall. Plain float
+        # sums per foot (normal force, its moments fn x and fn y) and over both, in contact order
+        fl = fr = mlx = mly = mrx = mry = 0.0
         fx = fy = ftot = 0.0
         other = None
         foot_links = self._foot_links
         for c in contacts:
-            fn = c[9]
+            fn: float = c[9]
             if fn <= 0.0:
                 continue
-            foot = foot_links.get(c[3])
+            link: int = c[3]
+            foot = foot_links.get(link)
             if foot is None:
-                other = c[3]
+                other = link
                 continue
             position = c[6]
-            force[foot] += fn
-            px, py = position[0], position[1]
-            moment[2 * foot] += fn * px
-            moment[2 * foot + 1] += fn * py
+            px: float = position[0]
+            py: float = position[1]
+            if foot == 0:
+                fl += fn
+                mlx += fn * px
+                mly += fn * py
+            else:
+                fr += fn
+                mrx += fn * px
+                mry += fn * py
             fx += fn * px
             fy += fn * py
             ftot += fn
-        fl, fr = force
         self.total_normal_force = ftot
         threshold = self.params.contact_force
         t = self.t
         obs = Observation(
             t, (cx, cy, cz), (vcx, vcy, vcz),
             Pose2(lx, ly, math.atan2(l1, l0)), Pose2(rx, ry, math.atan2(r1, r0)), lz, rz,
-            force[0] > threshold, force[1] > threshold,
+            fl > threshold, fr > threshold,
             (fx / ftot, fy / ftot) if ftot > 0.0 else None,
             q_joints, dq_joints, fl, fr,
-            (moment[0] / fl, moment[1] / fl) if fl > 0.0 else None,
-            (moment[2] / fr, moment[3] / fr) if fr > 0.0 else None,
+            (mlx / fl, mly / fl) if fl > 0.0 else None,
+            (mrx / fr, mry / fr) if fr > 0.0 else None,
         )  # fmt: skip
         tilt = math.acos(min(1.0, max(-1.0, r22)))
         if tilt > self.max_tilt_rad:
