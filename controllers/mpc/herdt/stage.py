@@ -40,7 +40,7 @@ PREPARED_HORIZON_MAX = 64
 """Longest horizon [samples] whose grids are prepared when the stage is built (memory: N^2 per grid)."""
 
 
-@mypyc_attr(allow_interpreted_subclasses=True)
+@mypyc_attr(allow_interpreted_subclasses=True)  # its subclasses may be interpreted (workbench compile)
 class HerdtMpc(LocomotionStage):
     """Herdt et al. 2010 MPC: jerk LIPM, previewed footsteps as variables, velocity from the goal."""
 
